@@ -1,0 +1,38 @@
+"""chairprep: robot imagination of sitting affordance.
+
+A robot meets an object it has never seen, imagines in physics simulation how it can rest on a
+table and how a person could sit on it, decides whether it is a chair, and prepares it upright.
+
+Units are SI (metres, kilograms, seconds, radians); world z is up and the table is z = 0. Poses
+map the frame of the mesh as the user gave it to the world.
+"""
+
+from __future__ import annotations
+
+from . import _engine
+from .errors import ChairprepError, InputError, MeshError, SimulationError
+from .imagination import StablePose, StablePoseResult, imagine_stable_poses
+from .mesh import MassProperties, Mesh, load_mesh, mass_properties
+from .poses import equivalent, perceptible_difference, rzyx, yaw_free, zyx_angles
+
+__version__ = _engine.__version__
+
+__all__ = [
+    "__version__",
+    "ChairprepError",
+    "InputError",
+    "MeshError",
+    "SimulationError",
+    "Mesh",
+    "MassProperties",
+    "load_mesh",
+    "mass_properties",
+    "StablePose",
+    "StablePoseResult",
+    "imagine_stable_poses",
+    "perceptible_difference",
+    "equivalent",
+    "rzyx",
+    "zyx_angles",
+    "yaw_free",
+]

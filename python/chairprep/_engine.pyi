@@ -1,0 +1,44 @@
+"""Type stubs of the compiled engine (Rust, rapier). Use the public API in ``chairprep`` instead."""
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+build_profile: str
+
+def decompose(
+    vertices: npt.NDArray[np.float64],
+    faces: npt.NDArray[np.int64],
+    *,
+    resolution: int = 64,
+    concavity: float = 0.01,
+    max_hulls: int = 64,
+) -> list[tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]]: ...
+def closed_mesh_mass(
+    vertices: npt.NDArray[np.float64], faces: npt.NDArray[np.int64], density: float
+) -> tuple[float, npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
+def imagine_stable_poses(
+    pieces: list[tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]],
+    mass: float,
+    center_of_mass: npt.NDArray[np.float64],
+    inertia: npt.NDArray[np.float64],
+    *,
+    n_pitch: int = 15,
+    n_roll: int = 15,
+    seed: int = 0,
+    dt: float = ...,
+    substeps: int = 4,
+    friction: float = 0.8,
+    restitution: float = 0.0,
+    drop_clearance: float = 0.02,
+    perturbation: float = 0.05,
+    perturbation_time: float = 0.3,
+    settle_speed: float = 0.005,
+    settle_window: float = 0.25,
+    max_time: float = 6.0,
+    max_angle: float = 0.05,
+    max_height: float = 0.01,
+    threads: int = 0,
+) -> dict[str, np.ndarray]: ...
+def perceptible_difference(r1: npt.NDArray[np.float64], r2: npt.NDArray[np.float64]) -> float: ...
+def zyx_angles(r: npt.NDArray[np.float64]) -> tuple[float, float, float]: ...

@@ -1,0 +1,26 @@
+"""The exception tree of chairprep.
+
+Every error chairprep raises on purpose derives from :class:`ChairprepError`. Errors about what the
+user passed in also derive from :class:`ValueError`, so ``except ValueError`` keeps working for code
+that does not know chairprep.
+"""
+
+from __future__ import annotations
+
+__all__ = ["ChairprepError", "InputError", "MeshError", "SimulationError"]
+
+
+class ChairprepError(Exception):
+    """Base class of every error chairprep raises on purpose."""
+
+
+class InputError(ChairprepError, ValueError):
+    """An argument has the wrong shape, type, range or contains NaN/inf."""
+
+
+class MeshError(InputError):
+    """A mesh cannot be used: empty, degenerate, non-finite, absurd size, or several far-apart parts."""
+
+
+class SimulationError(ChairprepError, RuntimeError):
+    """The physics engine could not produce a result (for example every drop diverged)."""

@@ -1,0 +1,287 @@
+"""Stable-pose imagination: every way an object can come to rest on a flat table.
+
+The object is dropped in the Rust engine (rapier) from a grid of orientations ``R_ZYX(0, β, γ)``
+(β, γ each on a regular grid over [0, 2π)), each drop in its own small world, all drops in
+parallel with the GIL released. Resting poses are grouped into cosets of planar motions and
+reported in the frame of the mesh *as the user gave it*.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from . import _engine
+from .collision import DecompositionMethod, convex_pieces
+from .errors import InputError
+from .mesh import Mesh, load_mesh
+from .poses import perceptible_difference, pose_matrix, rzyx, zyx_angles
+
+__all__ = ["StablePose", "StablePoseResult", "imagine_stable_poses"]
+
+
+@dataclass(frozen=True)
+class StablePose:
+    """One stable pose (one coset of planar motions) of an object on the plane z = 0.
+
+    Attributes
+    ----------
+    rotation : (3, 3) float64
+        Maps the mesh's file frame to the world, for one drop that ended in this coset.
+    position : (3,) float64
+        Where the file frame's origin lands, metres.
+    representative_rotation : (3, 3) float64
+        The yaw-free representative ``R_ZYX(0, pitch, roll)`` of the coset.
+    pitch, roll : float
+        Its Euler angles, radians.
+    height : float
+        Resting height of the file frame's origin, metres (the z of ``position``).
+    com_height : float
+        Resting height of the centre of mass, metres.
+    count : int
+        Number of settled drops that ended in this coset.
+    probability : float
+        ``count`` over the settled drops: an empirical landing probability.
+    """
+
+    rotation: np.ndarray
+    position: np.ndarray
+    representative_rotation: np.ndarray
+    pitch: float
+    roll: float
+    height: float
+    com_height: float
+    count: int
+    probability: float
+
+    @property
+    def transform(self) -> np.ndarray:
+        """(4, 4) world-from-file homogeneous matrix of ``(rotation, position)``."""
+        return pose_matrix(self.rotation, self.position)
+
+    @property
+    def representative_position(self) -> np.ndarray:
+        """``[0, 0, height]``: the representative's origin, on the world z axis."""
+        return np.array([0.0, 0.0, self.height])
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict: rotation as a list of rows (file frame → world), metres, radians."""
+        return {
+            "rotation": self.rotation.tolist(),
+            "position": self.position.tolist(),
+            "representative_rotation": self.representative_rotation.tolist(),
+            "pitch": self.pitch,
+            "roll": self.roll,
+            "height": self.height,
+            "com_height": self.com_height,
+            "count": self.count,
+            "probability": self.probability,
+        }
+
+
+@dataclass(frozen=True)
+class StablePoseResult:
+    """The result of :func:`imagine_stable_poses`.
+
+    Attributes
+    ----------
+    poses : tuple of StablePose
+        Most probable first.
+    n_drops, n_settled, n_failed : int
+        Drops run; drops that met the settle criterion; drops that diverged.
+    drop_rotations : (n_drops, 3, 3) float64
+        Final rotation (file frame → world) of every drop, row-major over (pitch, roll).
+    drop_cosets : (n_drops,) int64
+        Index into ``poses`` of each drop, -1 for unsettled or failed drops.
+    seconds : float
+        Wall time of the drops (decomposition excluded), seconds.
+    decomposition : str
+        How the convex pieces were made, and ``n_pieces`` of them.
+    params : dict
+        Every parameter of the run, for reproducibility.
+    """
+
+    poses: tuple[StablePose, ...]
+    n_drops: int
+    n_settled: int
+    n_failed: int
+    drop_rotations: np.ndarray = field(repr=False)
+    drop_cosets: np.ndarray = field(repr=False)
+    seconds: float
+    decomposition: str
+    n_pieces: int
+    mesh_name: str
+    params: dict
+
+    def __len__(self) -> int:
+        return len(self.poses)
+
+    def __iter__(self):
+        return iter(self.poses)
+
+    def __getitem__(self, i: int) -> StablePose:
+        return self.poses[i]
+
+    def find(self, rotation, height: float, *, max_angle: float = 0.05, max_height: float = 0.01) -> int | None:
+        """Index of the coset equivalent to the pose ``(rotation, height of the file origin)``, or None."""
+        for i, p in enumerate(self.poses):
+            if perceptible_difference(p.rotation, rotation) < max_angle and abs(p.height - height) < max_height:
+                return i
+        return None
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary (the convention of ``shared/data/calibration`` annotations)."""
+        return {
+            "mesh": self.mesh_name,
+            "convention": "rotation maps the mesh file frame to the world (rows); position is the "
+            "file origin in metres; world z up; plane z = 0",
+            "n_drops": self.n_drops,
+            "n_settled": self.n_settled,
+            "n_failed": self.n_failed,
+            "seconds": self.seconds,
+            "decomposition": self.decomposition,
+            "n_pieces": self.n_pieces,
+            "params": self.params,
+            "stable_poses": [p.to_dict() for p in self.poses],
+        }
+
+    def to_json(self, **kw) -> str:
+        return json.dumps(self.to_dict(), **kw)
+
+
+def _positive(name: str, value, lo: float = 0.0, hi: float = np.inf, integer: bool = False):
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise InputError(f"{name} must be a number, got {type(value).__name__}")
+    if integer and int(value) != value:
+        raise InputError(f"{name} must be an integer, got {value}")
+    if not (np.isfinite(value) and lo <= value <= hi):
+        raise InputError(f"{name} must be in [{lo}, {hi}], got {value}")
+    return int(value) if integer else float(value)
+
+
+def imagine_stable_poses(
+    mesh,
+    *,
+    n_pitch: int = 15,
+    n_roll: int = 15,
+    seed: int = 0,
+    density: float = 600.0,
+    decomposition: DecompositionMethod = "auto",
+    friction: float = 0.8,
+    restitution: float = 0.0,
+    drop_clearance: float = 0.02,
+    perturbation: float = 0.05,
+    dt: float = 1.0 / 120.0,
+    substeps: int = 4,
+    max_time: float = 6.0,
+    max_angle: float = 0.05,
+    max_height: float = 0.01,
+    threads: int = 0,
+) -> StablePoseResult:
+    """Imagine every stable pose of an object on a table by dropping it in physics simulation.
+
+    Parameters
+    ----------
+    mesh : Mesh, trimesh.Trimesh, path, or (vertices, faces)
+        The object, metres. Anything but a :class:`~chairprep.mesh.Mesh` goes through
+        :func:`~chairprep.mesh.load_mesh` (validation, canonicalisation, mass at ``density``).
+    n_pitch, n_roll : int
+        Grid sizes of the drop orientations ``R_ZYX(0, β, γ)`` over [0, 2π) (the paper: 15 × 15).
+    seed : int
+        Seed of the small per-drop perturbation (a brief horizontal gravity); same seed, same result.
+    density : float
+        kg/m³, used only when ``mesh`` is not already a Mesh.
+    decomposition : {"auto", "vhacd", "coacd", "convex_hull"}
+        How the convex collision pieces are made (cached by mesh digest).
+    friction, restitution : float
+        Contact coefficients of object and plane.
+    drop_clearance : float
+        Gap under the object's lowest point at release, metres.
+    perturbation : float
+        Horizontal gravity during the first 0.3 s, fraction of g.
+    dt, substeps : float, int
+        Physics step (seconds) and solver substeps per step.
+    max_time : float
+        Simulated-time cap per drop, seconds.
+    max_angle, max_height : float
+        Coset tolerances Δφ_es (radians) and Δz_es (metres).
+    threads : int
+        Worker threads, 0 for all cores.
+
+    Returns
+    -------
+    StablePoseResult
+        Stable poses in the mesh's own file frame, most probable first.
+    """
+    if not isinstance(mesh, Mesh):
+        mesh = load_mesh(mesh, density=density)
+    n_pitch = _positive("n_pitch", n_pitch, 1, 360, integer=True)
+    n_roll = _positive("n_roll", n_roll, 1, 360, integer=True)
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0 or seed >= 2**64:
+        raise InputError(f"seed must be an integer in [0, 2**64), got {seed!r}")
+    params = dict(
+        n_pitch=n_pitch,
+        n_roll=n_roll,
+        seed=int(seed),
+        dt=_positive("dt", dt, 1e-5, 0.05),
+        substeps=_positive("substeps", substeps, 1, 64, integer=True),
+        friction=_positive("friction", friction, 0, 10),
+        restitution=_positive("restitution", restitution, 0, 1),
+        drop_clearance=_positive("drop_clearance", drop_clearance, 0, 10),
+        perturbation=_positive("perturbation", perturbation, 0, 0.5),
+        max_time=_positive("max_time", max_time, 0.5, 120),
+        max_angle=_positive("max_angle", max_angle, 1e-6, np.pi - 1e-6),
+        max_height=_positive("max_height", max_height, 1e-6, 10),
+        threads=_positive("threads", threads, 0, 1024, integer=True),
+    )
+
+    pieces = convex_pieces(mesh.vertices, mesh.faces, mesh.digest, method=decomposition)
+    mp = mesh.mass_properties
+    t0 = time.perf_counter()
+    raw = _engine.imagine_stable_poses(
+        list(pieces.pieces), float(mp.mass), np.asarray(mp.center_of_mass, np.float64),
+        np.asarray(mp.inertia, np.float64), **params,
+    )
+    seconds = time.perf_counter() - t0
+
+    # Engine poses are of the canonical frame; g_world_file = g_world_canonical ∘ T_canonical_file.
+    T = mesh.T_canonical_from_file
+    Rc, tc = T[:3, :3], T[:3, 3]
+    poses = []
+    for R_wc, p_wc, com_h, count, prob in zip(
+        raw["rotation"], raw["translation"], raw["com_height"], raw["count"], raw["probability"]
+    ):
+        R = R_wc @ Rc
+        p = R_wc @ tc + p_wc
+        _, pitch, roll = zyx_angles(R)
+        poses.append(
+            StablePose(
+                rotation=R,
+                position=p,
+                representative_rotation=rzyx(0.0, pitch, roll),
+                pitch=pitch,
+                roll=roll,
+                height=float(p[2]),
+                com_height=float(com_h),
+                count=int(count),
+                probability=float(prob),
+            )
+        )
+    drop_rotations = np.einsum("nij,jk->nik", raw["drop_rotation"], Rc)
+    return StablePoseResult(
+        poses=tuple(poses),
+        n_drops=int(len(raw["drop_settled"])),
+        n_settled=int(raw["drop_settled"].sum()),
+        n_failed=int(raw["drop_failed"].sum()),
+        drop_rotations=drop_rotations,
+        drop_cosets=raw["drop_coset"],
+        seconds=seconds,
+        decomposition=pieces.method,
+        n_pieces=len(pieces),
+        mesh_name=mesh.name,
+        params=params,
+    )

@@ -1,0 +1,330 @@
+//! The object's collision model: convex pieces for dynamic drops, and mass properties taken from
+//! the real mesh (not from the union of pieces, which over-fills concave parts).
+
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+use rapier3d_f64::parry::mass_properties::MassProperties;
+use rapier3d_f64::parry::shape::SharedShape;
+use rapier3d_f64::parry::transformation::vhacd::{VHACDParameters, VHACD};
+use rapier3d_f64::parry::transformation::voxelization::FillMode;
+
+use crate::error::{invalid_mesh, invalid_param, EngineError, Result};
+use crate::math::{Mat3, Vec3};
+
+/// A triangle mesh as plain data: vertices in metres, triangles as vertex indices.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TriMeshData {
+    /// Vertex positions, metres.
+    pub vertices: Vec<Vec3>,
+    /// Triangles, counter-clockwise seen from outside for closed meshes.
+    pub faces: Vec<[u32; 3]>,
+}
+
+impl TriMeshData {
+    /// Checks that the mesh is non-empty, finite and that every index is in range.
+    pub fn validate(&self, what: &str) -> Result<()> {
+        if self.vertices.is_empty() || self.faces.is_empty() {
+            return Err(invalid_mesh(format!("{what} has no vertices or no triangles")));
+        }
+        if let Some(i) = self.vertices.iter().position(|v| !v.is_finite()) {
+            return Err(invalid_mesh(format!("{what}: vertex {i} is not finite")));
+        }
+        let n = self.vertices.len() as u32;
+        if let Some(f) = self.faces.iter().find(|f| f.iter().any(|&i| i >= n)) {
+            return Err(invalid_mesh(format!("{what}: face {f:?} indexes past the {n} vertices")));
+        }
+        Ok(())
+    }
+
+    /// Axis-aligned bounds `(min, max)` of the vertices.
+    pub fn bounds(&self) -> (Vec3, Vec3) {
+        self.vertices.iter().fold(
+            (Vec3::splat(f64::INFINITY), Vec3::splat(f64::NEG_INFINITY)),
+            |(lo, hi), v| (lo.min(*v), hi.max(*v)),
+        )
+    }
+}
+
+/// Mass, centre of mass and inertia (about the centre of mass) of a rigid body, in its own frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MassProps {
+    /// Mass, kg.
+    pub mass: f64,
+    /// Centre of mass, metres, body frame.
+    pub center_of_mass: Vec3,
+    /// Inertia tensor about the centre of mass, kg·m², body axes.
+    pub inertia: Mat3,
+}
+
+impl MassProps {
+    /// Checks that mass and inertia are physical: positive mass, symmetric positive-definite
+    /// inertia satisfying the triangle inequality of principal moments.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.mass.is_finite() && self.mass > 0.0) {
+            return Err(invalid_param(format!("mass must be positive and finite, got {}", self.mass)));
+        }
+        if !self.center_of_mass.is_finite() {
+            return Err(invalid_param("centre of mass is not finite"));
+        }
+        let m = self.inertia;
+        if !m.is_finite() {
+            return Err(invalid_param("inertia is not finite"));
+        }
+        let asym = (m - m.transpose()).abs().to_cols_array().iter().cloned().fold(0.0, f64::max);
+        let scale = m.abs().to_cols_array().iter().cloned().fold(0.0, f64::max);
+        if asym > 1e-6 * scale.max(1e-12) {
+            return Err(invalid_param("inertia tensor is not symmetric"));
+        }
+        let eig = MassProperties::with_inertia_matrix(self.center_of_mass, self.mass, m);
+        let p = eig.principal_inertia();
+        let tol = 1e-9 * scale.max(1e-12);
+        if p.min_element() <= 0.0 {
+            return Err(invalid_param("inertia tensor is not positive definite"));
+        }
+        if p.x + p.y + tol < p.z || p.y + p.z + tol < p.x || p.z + p.x + tol < p.y {
+            return Err(invalid_param("principal moments violate the triangle inequality"));
+        }
+        Ok(())
+    }
+
+    /// Exact mass properties of a closed, outward-oriented triangle mesh at `density` (kg/m³),
+    /// by signed-volume integrals. Open or inconsistently wound meshes give garbage here; the
+    /// Python intake fills those by voxels instead.
+    pub fn from_closed_mesh(mesh: &TriMeshData, density: f64) -> Result<MassProps> {
+        mesh.validate("mesh")?;
+        if !(density.is_finite() && density > 0.0) {
+            return Err(invalid_param(format!("density must be positive, got {density}")));
+        }
+        let mp = MassProperties::from_trimesh(density, &mesh.vertices, &mesh.faces);
+        let props = MassProps {
+            mass: mp.mass(),
+            center_of_mass: mp.local_com,
+            inertia: mp.reconstruct_inertia_matrix(),
+        };
+        props.validate().map_err(|e| {
+            invalid_mesh(format!("mesh is not closed or not outward-oriented ({e})"))
+        })?;
+        Ok(props)
+    }
+
+    pub(crate) fn to_parry(self) -> MassProperties {
+        MassProperties::with_inertia_matrix(self.center_of_mass, self.mass, self.inertia)
+    }
+}
+
+/// Parameters of parry's V-HACD convex decomposition.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DecompositionParams {
+    /// Voxel resolution along the longest axis.
+    pub resolution: u32,
+    /// Largest concavity tolerated in a piece, as a fraction of the object's size.
+    pub concavity: f64,
+    /// Upper bound on the number of convex pieces.
+    pub max_hulls: u32,
+}
+
+impl Default for DecompositionParams {
+    fn default() -> Self {
+        // Resolution 64 keeps chair legs (a few cm on a 1 m chair) as separate pieces while
+        // decomposing a reference chair in well under a second in release builds.
+        DecompositionParams { resolution: 64, concavity: 0.01, max_hulls: 64 }
+    }
+}
+
+/// Approximate convex decomposition of a mesh by parry's V-HACD; each piece is the exact convex
+/// hull of the mesh vertices that fall inside it. Panics inside V-HACD become errors.
+pub fn decompose(mesh: &TriMeshData, params: &DecompositionParams) -> Result<Vec<TriMeshData>> {
+    mesh.validate("mesh")?;
+    if params.resolution < 8 || params.resolution > 512 {
+        return Err(invalid_param(format!("resolution must be in [8, 512], got {}", params.resolution)));
+    }
+    if !(params.concavity > 0.0 && params.concavity < 1.0) {
+        return Err(invalid_param(format!("concavity must be in (0, 1), got {}", params.concavity)));
+    }
+    if params.max_hulls == 0 {
+        return Err(invalid_param("max_hulls must be at least 1"));
+    }
+    let vparams = VHACDParameters {
+        resolution: params.resolution,
+        concavity: params.concavity,
+        max_convex_hulls: params.max_hulls,
+        // Flood fill keeps closed meshes solid. On open meshes (scans, the reference chairs) it
+        // leaks and leaves surface voxels; the exact hulls below still give every part volume.
+        fill_mode: FillMode::FloodFill { detect_cavities: false },
+        ..VHACDParameters::default()
+    };
+    let hulls = catch_unwind(AssertUnwindSafe(|| {
+        let v = VHACD::decompose(&vparams, &mesh.vertices, &mesh.faces, true);
+        v.compute_exact_convex_hulls(&mesh.vertices, &mesh.faces)
+    }))
+    .map_err(|_| EngineError::Simulation("convex decomposition panicked on this mesh".into()))?;
+    let pieces: Vec<TriMeshData> = hulls
+        .into_iter()
+        .filter(|(v, f)| v.len() >= 4 && !f.is_empty())
+        .map(|(vertices, faces)| TriMeshData { vertices, faces })
+        .collect();
+    if pieces.is_empty() {
+        return Err(invalid_mesh("convex decomposition produced no piece with volume"));
+    }
+    Ok(pieces)
+}
+
+/// A rigid object ready to simulate: a compound of convex pieces and its real mass properties.
+#[derive(Clone)]
+pub struct RigidObject {
+    pieces: Vec<TriMeshData>,
+    mass: MassProps,
+    shape: SharedShape,
+    support_points: Vec<Vec3>,
+}
+
+impl std::fmt::Debug for RigidObject {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RigidObject")
+            .field("pieces", &self.pieces.len())
+            .field("mass", &self.mass)
+            .finish()
+    }
+}
+
+impl RigidObject {
+    /// Builds the collision compound from convex pieces (each is re-hulled, so any point set
+    /// whose hull has volume is accepted) and attaches the given mass properties.
+    pub fn new(pieces: Vec<TriMeshData>, mass: MassProps) -> Result<RigidObject> {
+        if pieces.is_empty() {
+            return Err(invalid_mesh("an object needs at least one convex piece"));
+        }
+        mass.validate()?;
+        let mut parts = Vec::with_capacity(pieces.len());
+        let mut support_points = Vec::new();
+        for (i, piece) in pieces.iter().enumerate() {
+            if piece.vertices.is_empty() || piece.vertices.iter().any(|v| !v.is_finite()) {
+                return Err(invalid_mesh(format!("convex piece {i} is empty or not finite")));
+            }
+            let hull = catch_unwind(AssertUnwindSafe(|| SharedShape::convex_hull(&piece.vertices)))
+                .ok()
+                .flatten()
+                .ok_or_else(|| invalid_mesh(format!("convex piece {i} is flat or degenerate")))?;
+            if let Some(poly) = hull.as_convex_polyhedron() {
+                support_points.extend_from_slice(poly.points());
+            }
+            parts.push((rapier3d_f64::math::Pose::IDENTITY, hull));
+        }
+        let shape = SharedShape::compound(parts);
+        Ok(RigidObject { pieces, mass, shape, support_points })
+    }
+
+    /// Builds an object from a closed mesh: V-HACD pieces and exact mass at `density`.
+    pub fn from_closed_mesh(mesh: &TriMeshData, density: f64, params: &DecompositionParams) -> Result<Self> {
+        let mass = MassProps::from_closed_mesh(mesh, density)?;
+        RigidObject::new(decompose(mesh, params)?, mass)
+    }
+
+    /// The convex pieces, body frame.
+    pub fn pieces(&self) -> &[TriMeshData] {
+        &self.pieces
+    }
+
+    /// Mass properties, body frame.
+    pub fn mass(&self) -> &MassProps {
+        &self.mass
+    }
+
+    /// The shared collision shape (cheap to clone into many worlds).
+    pub fn shape(&self) -> &SharedShape {
+        &self.shape
+    }
+
+    /// Vertices of the convex pieces: the only points that can touch a plane.
+    pub fn support_points(&self) -> &[Vec3] {
+        &self.support_points
+    }
+
+    /// Largest distance of a support point from the centre of mass, metres.
+    pub fn radius(&self) -> f64 {
+        let c = self.mass.center_of_mass;
+        self.support_points.iter().map(|p| (*p - c).length()).fold(0.0, f64::max)
+    }
+}
+
+/// An axis-aligned box `[-h, h]` as a closed mesh, outward-oriented (for tests and benches).
+pub fn box_mesh(half_extents: Vec3) -> TriMeshData {
+    let h = half_extents;
+    let vertices = (0..8)
+        .map(|i| {
+            Vec3::new(
+                if i & 1 == 0 { -h.x } else { h.x },
+                if i & 2 == 0 { -h.y } else { h.y },
+                if i & 4 == 0 { -h.z } else { h.z },
+            )
+        })
+        .collect();
+    let faces = vec![
+        [0, 2, 1], [1, 2, 3], // -z
+        [4, 5, 6], [5, 7, 6], // +z
+        [0, 1, 4], [1, 5, 4], // -y
+        [2, 6, 3], [3, 6, 7], // +y
+        [0, 4, 2], [2, 4, 6], // -x
+        [1, 3, 5], [3, 7, 5], // +x
+    ];
+    TriMeshData { vertices, faces }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn box_mass_matches_the_cuboid_formula() {
+        let mesh = box_mesh(Vec3::new(0.15, 0.1, 0.05));
+        let mp = MassProps::from_closed_mesh(&mesh, 600.0).unwrap();
+        let (a, b, c) = (0.3f64, 0.2f64, 0.1f64);
+        let m = 600.0 * a * b * c;
+        assert!((mp.mass - m).abs() < 1e-9);
+        assert!(mp.center_of_mass.length() < 1e-12);
+        let ixx = m * (b * b + c * c) / 12.0;
+        assert!((mp.inertia.col(0).x - ixx).abs() < 1e-9);
+        let izz = m * (a * a + b * b) / 12.0;
+        assert!((mp.inertia.col(2).z - izz).abs() < 1e-9);
+    }
+
+    #[test]
+    fn inside_out_mesh_is_rejected() {
+        let mut mesh = box_mesh(Vec3::splat(0.1));
+        for f in &mut mesh.faces {
+            f.swap(1, 2);
+        }
+        assert!(matches!(MassProps::from_closed_mesh(&mesh, 600.0), Err(EngineError::InvalidMesh(_))));
+    }
+
+    #[test]
+    fn bad_meshes_are_rejected() {
+        let mut mesh = box_mesh(Vec3::splat(0.1));
+        mesh.vertices[3].x = f64::NAN;
+        assert!(mesh.validate("m").is_err());
+        let mut mesh = box_mesh(Vec3::splat(0.1));
+        mesh.faces[0][0] = 99;
+        assert!(mesh.validate("m").is_err());
+        assert!(TriMeshData::default().validate("m").is_err());
+    }
+
+    #[test]
+    fn convex_box_decomposes_into_one_piece_with_its_corners() {
+        let mesh = box_mesh(Vec3::new(0.2, 0.1, 0.05));
+        let pieces = decompose(&mesh, &DecompositionParams::default()).unwrap();
+        assert_eq!(pieces.len(), 1);
+        let (lo, hi) = pieces[0].bounds();
+        assert!((hi - Vec3::new(0.2, 0.1, 0.05)).abs().max_element() < 1e-9);
+        assert!((lo + Vec3::new(0.2, 0.1, 0.05)).abs().max_element() < 1e-9);
+    }
+
+    #[test]
+    fn flat_piece_is_rejected() {
+        let flat = TriMeshData {
+            vertices: vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::new(1.0, 1.0, 0.0)],
+            faces: vec![[0, 1, 2], [1, 3, 2]],
+        };
+        let mass = MassProps::from_closed_mesh(&box_mesh(Vec3::splat(0.1)), 600.0).unwrap();
+        assert!(RigidObject::new(vec![flat], mass).is_err());
+    }
+}
