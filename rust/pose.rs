@@ -111,9 +111,10 @@ pub fn yaw_free(r: &Mat3) -> Mat3 {
 /// the two poses; it is invariant under planar rotations applied on the left of either pose.
 pub fn perceptible_difference(r1: &Mat3, r2: &Mat3) -> f64 {
     // n_zᵀ·R2·R1ᵀ·n_z = (R2ᵀ n_z)·(R1ᵀ n_z): the dot product of the two body-frame "up" vectors.
+    // atan2 of sine and cosine stays accurate near 0 and π, where arccos loses half the digits.
     let up1 = r1.row(2);
     let up2 = r2.row(2);
-    up1.dot(up2).clamp(-1.0, 1.0).acos()
+    up1.cross(up2).length().atan2(up1.dot(up2))
 }
 
 /// Tolerances of functional and perceptible equivalence.
@@ -188,7 +189,7 @@ mod tests {
     fn yaw_free_is_in_the_same_coset() {
         let r = rzyx(1.1, 0.3, -0.6);
         let rep = yaw_free(&r);
-        assert!(perceptible_difference(&r, &rep) < 1e-9);
+        assert!(perceptible_difference(&r, &rep) < 1e-12);
         assert!(close(&rep, &rzyx(0.0, 0.3, -0.6), 1e-9));
     }
 

@@ -95,6 +95,19 @@ impl MassProps {
         if !(density.is_finite() && density > 0.0) {
             return Err(invalid_param(format!("density must be positive, got {density}")));
         }
+        let signed_volume: f64 = mesh
+            .faces
+            .iter()
+            .map(|f| {
+                let [a, b, c] = f.map(|i| mesh.vertices[i as usize]);
+                a.dot(b.cross(c)) / 6.0
+            })
+            .sum();
+        if !(signed_volume > 0.0) {
+            return Err(invalid_mesh(format!(
+                "signed volume is {signed_volume:.3e} m³: the mesh is open or its triangles face inwards"
+            )));
+        }
         let mp = MassProperties::from_trimesh(density, &mesh.vertices, &mesh.faces);
         let props = MassProps {
             mass: mp.mass(),
@@ -205,6 +218,11 @@ impl RigidObject {
                 .ok()
                 .flatten()
                 .ok_or_else(|| invalid_mesh(format!("convex piece {i} is flat or degenerate")))?;
+            let (lo, hi) = piece.bounds();
+            let size = (hi - lo).max_element();
+            if hull.mass_properties(1.0).mass() <= 1e-9 * size.powi(3) {
+                return Err(invalid_mesh(format!("convex piece {i} is flat or degenerate (no volume)")));
+            }
             if let Some(poly) = hull.as_convex_polyhedron() {
                 support_points.extend_from_slice(poly.points());
             }

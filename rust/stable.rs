@@ -62,7 +62,7 @@ impl Default for StablePoseParams {
             n_pitch: 15,
             n_roll: 15,
             seed: 0,
-            dt: 1.0 / 120.0,
+            dt: 1.0 / 60.0,
             substeps: 4,
             friction: 0.8,
             restitution: 0.0,
@@ -214,6 +214,13 @@ fn simulate_drop(object: &RigidObject, orientation: Mat3, params: &StablePosePar
     let mut world = PhysicsWorld::new();
     world.integration_parameters.dt = params.dt;
     world.integration_parameters.num_solver_iterations = params.substeps;
+    // Rapier's contact clustering merges the manifolds of the compound's pieces; on a body
+    // resting on several legs the merged contacts trade places every few steps and drive a
+    // rocking, creeping limit cycle that never settles (measured on the reference chairs).
+    world.integration_parameters.contact_clustering = false;
+    // A half-space cannot be tunnelled through (any penetration is detected), and rapier's
+    // automatic CCD recomputes the compound's mass properties every step: half the run time.
+    world.integration_parameters.max_ccd_substeps = 0;
 
     let ground = world.insert_body(RigidBodyBuilder::fixed());
     world.insert_collider(
@@ -249,7 +256,7 @@ fn simulate_drop(object: &RigidObject, orientation: Mat3, params: &StablePosePar
     let tilted = Vec3::new(push * heading.cos(), push * heading.sin(), -GRAVITY);
     let straight = Vec3::new(0.0, 0.0, -GRAVITY);
 
-    let mut monitor = SettleMonitor::new(&params.settle, object.radius(), params.dt);
+    let mut monitor = SettleMonitor::new(&params.settle, object.mass().center_of_mass, object.radius(), params.dt);
     let max_steps = (params.settle.max_time / params.dt).ceil() as u32;
     let perturbed_steps = (params.perturbation_time / params.dt).round() as u32;
     let mut settled = false;
@@ -259,7 +266,9 @@ fn simulate_drop(object: &RigidObject, orientation: Mat3, params: &StablePosePar
         world.step();
         steps += 1;
         let rb = &world.bodies[body];
-        let quiet = monitor.update(rb.linvel(), rb.angvel());
+        let iso = rb.position();
+        let pose = Pose::new(Mat3::from_quat(iso.rotation), iso.translation);
+        let quiet = monitor.update(&pose, rb.linvel(), rb.angvel());
         if quiet && steps > perturbed_steps {
             settled = true;
             break;

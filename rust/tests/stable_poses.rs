@@ -1,31 +1,122 @@
 //! Stable-pose imagination against analytic expectations on convex solids.
 
 use chairprep_engine::math::Vec3;
+use chairprep_engine::pose::perceptible_difference;
 use chairprep_engine::shape::{box_mesh, MassProps, RigidObject, TriMeshData};
 use chairprep_engine::stable::{imagine_stable_poses, StablePoseParams};
+use chairprep_engine::EngineError;
 
 fn solid(mesh: TriMeshData) -> RigidObject {
     let mass = MassProps::from_closed_mesh(&mesh, 600.0).unwrap();
     RigidObject::new(vec![mesh], mass).unwrap()
 }
 
+/// A closed, outward-oriented convex mesh from points (fan triangulation of known faces).
+fn tetrahedron(edge: f64) -> TriMeshData {
+    let s = edge / (2.0 * 2f64.sqrt());
+    let vertices = vec![
+        Vec3::new(s, s, s),
+        Vec3::new(s, -s, -s),
+        Vec3::new(-s, s, -s),
+        Vec3::new(-s, -s, s),
+    ];
+    let mut faces = vec![[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]];
+    orient_outward(&vertices, &mut faces);
+    TriMeshData { vertices, faces }
+}
+
+/// Prism over an equilateral triangle (side `a`) along x with `length`.
+fn prism(a: f64, length: f64) -> TriMeshData {
+    let tri = [(-a / 2.0, -a * 3f64.sqrt() / 6.0), (a / 2.0, -a * 3f64.sqrt() / 6.0), (0.0, a * 3f64.sqrt() / 3.0)];
+    let mut vertices = Vec::new();
+    for x in [-length / 2.0, length / 2.0] {
+        for (y, z) in tri {
+            vertices.push(Vec3::new(x, y, z));
+        }
+    }
+    let mut faces = vec![[0, 1, 2], [3, 4, 5], [0, 1, 4], [0, 4, 3], [1, 2, 5], [1, 5, 4], [2, 0, 3], [2, 3, 5]];
+    orient_outward(&vertices, &mut faces);
+    TriMeshData { vertices, faces }
+}
+
+fn orient_outward(v: &[Vec3], faces: &mut [[u32; 3]]) {
+    let c = v.iter().copied().sum::<Vec3>() / v.len() as f64;
+    for f in faces {
+        let (a, b, d) = (v[f[0] as usize], v[f[1] as usize], v[f[2] as usize]);
+        if (b - a).cross(d - a).dot(a - c) < 0.0 {
+            f.swap(1, 2);
+        }
+    }
+}
+
+fn sorted(mut v: Vec<f64>) -> Vec<f64> {
+    v.sort_by(f64::total_cmp);
+    v
+}
+
 #[test]
 fn cuboid_has_six_cosets_resting_at_its_half_extents() {
-    let h = Vec3::new(0.15, 0.10, 0.05);
-    let object = solid(box_mesh(h));
-    let t = std::time::Instant::now();
+    let object = solid(box_mesh(Vec3::new(0.15, 0.10, 0.05)));
     let set = imagine_stable_poses(&object, &StablePoseParams::default()).unwrap();
-    eprintln!("{:?}", t.elapsed());
-    for p in &set.poses {
-        eprintln!("h={:.4} n={} p={:.3}", p.height, p.count, p.probability);
-    }
-    eprintln!("settled {} / {}", set.n_settled(), set.drops.len());
-    let steps: Vec<u32> = set.drops.iter().map(|d| d.steps).collect();
-    eprintln!("mean steps {}", steps.iter().sum::<u32>() as f64 / steps.len() as f64);
+    assert_eq!(set.n_settled(), 225);
     assert_eq!(set.poses.len(), 6);
-    let mut heights: Vec<f64> = set.poses.iter().map(|p| p.com_height).collect();
-    heights.sort_by(f64::total_cmp);
+    let heights = sorted(set.poses.iter().map(|p| p.com_height).collect());
     for (got, want) in heights.iter().zip([0.05, 0.05, 0.10, 0.10, 0.15, 0.15]) {
         assert!((got - want).abs() < 2e-3, "{heights:?}");
+    }
+    // Opposite faces give the same height but are π apart in perceptible difference.
+    let low: Vec<_> = set.poses.iter().filter(|p| (p.com_height - 0.05).abs() < 2e-3).collect();
+    assert!((perceptible_difference(&low[0].pose.rotation, &low[1].pose.rotation) - std::f64::consts::PI).abs() < 0.05);
+    let total: f64 = set.poses.iter().map(|p| p.probability).sum();
+    assert!((total - 1.0).abs() < 1e-12);
+}
+
+#[test]
+fn regular_tetrahedron_has_four_cosets_at_its_inradius() {
+    let edge = 0.2;
+    let object = solid(tetrahedron(edge));
+    let set = imagine_stable_poses(&object, &StablePoseParams::default()).unwrap();
+    assert_eq!(set.poses.len(), 4, "{:?}", set.poses.iter().map(|p| p.com_height).collect::<Vec<_>>());
+    let inradius = edge / 24f64.sqrt();
+    for p in &set.poses {
+        assert!((p.com_height - inradius).abs() < 2e-3, "{} vs {inradius}", p.com_height);
+    }
+}
+
+#[test]
+fn triangular_prism_has_five_cosets() {
+    let (a, length) = (0.2, 0.35);
+    let object = solid(prism(a, length));
+    let set = imagine_stable_poses(&object, &StablePoseParams::default()).unwrap();
+    let heights = sorted(set.poses.iter().map(|p| p.com_height).collect());
+    assert_eq!(set.poses.len(), 5, "{heights:?}");
+    // Three rectangular sides at the triangle's inradius, two triangular ends at half the length.
+    let r = a / (2.0 * 3f64.sqrt());
+    for (got, want) in heights.iter().zip([r, r, r, length / 2.0, length / 2.0]) {
+        assert!((got - want).abs() < 2e-3, "{heights:?}");
+    }
+}
+
+#[test]
+fn same_seed_gives_the_same_result_on_any_thread_count() {
+    let object = solid(box_mesh(Vec3::new(0.12, 0.09, 0.04)));
+    let params = StablePoseParams { n_pitch: 8, n_roll: 8, seed: 7, ..Default::default() };
+    let a = imagine_stable_poses(&object, &StablePoseParams { threads: 1, ..params }).unwrap();
+    let b = imagine_stable_poses(&object, &StablePoseParams { threads: 2, ..params }).unwrap();
+    let c = imagine_stable_poses(&object, &params).unwrap();
+    assert_eq!(a, b);
+    assert_eq!(a, c);
+}
+
+#[test]
+fn invalid_parameters_are_errors_not_panics() {
+    let object = solid(box_mesh(Vec3::splat(0.1)));
+    for params in [
+        StablePoseParams { n_pitch: 0, ..Default::default() },
+        StablePoseParams { dt: f64::NAN, ..Default::default() },
+        StablePoseParams { friction: -1.0, ..Default::default() },
+        StablePoseParams { perturbation: 2.0, ..Default::default() },
+    ] {
+        assert!(matches!(imagine_stable_poses(&object, &params), Err(EngineError::InvalidParameter(_))));
     }
 }
