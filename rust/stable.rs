@@ -21,6 +21,10 @@ use crate::shape::RigidObject;
 
 /// Standard gravity, m/s².
 pub const GRAVITY: f64 = 9.81;
+/// Half the side of the square ground slab, metres: room for any object up to 10 m to roll.
+const GROUND_HALF_WIDTH: f64 = 50.0;
+/// Half the thickness of the ground slab, metres; its top face is the plane z = 0.
+const GROUND_HALF_THICKNESS: f64 = 0.5;
 
 /// Parameters of a stable-pose imagination run. Defaults follow the paper's grid (15 × 15).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -218,13 +222,19 @@ fn simulate_drop(object: &RigidObject, orientation: Mat3, params: &StablePosePar
     // resting on several legs the merged contacts trade places every few steps and drive a
     // rocking, creeping limit cycle that never settles (measured on the reference chairs).
     world.integration_parameters.contact_clustering = false;
-    // A half-space cannot be tunnelled through (any penetration is detected), and rapier's
-    // automatic CCD recomputes the compound's mass properties every step: half the run time.
+    // A drop moves a few centimetres per step at most, against a ground one metre thick, and
+    // rapier's automatic CCD recomputes the compound's mass properties every step: half the
+    // run time for nothing.
     world.integration_parameters.max_ccd_substeps = 0;
 
     let ground = world.insert_body(RigidBodyBuilder::fixed());
     world.insert_collider(
-        ColliderBuilder::new(SharedShape::halfspace(Vec3::Z))
+        // A thick slab, not a half-space: parry's half-space contact keeps only the support
+        // feature of a piece, which turns a hexagonal face into an edge at the slightest
+        // tilt and topples a hexagonal prism standing on its end (measured); box–polyhedron
+        // contacts clip the whole face.
+        ColliderBuilder::cuboid(GROUND_HALF_WIDTH, GROUND_HALF_WIDTH, GROUND_HALF_THICKNESS)
+            .translation(Vec3::new(0.0, 0.0, -GROUND_HALF_THICKNESS))
             .friction(params.friction)
             .restitution(params.restitution),
         Some(ground),

@@ -25,16 +25,26 @@ fn tetrahedron(edge: f64) -> TriMeshData {
     TriMeshData { vertices, faces }
 }
 
-/// Prism over an equilateral triangle (side `a`) along x with `length`.
-fn prism(a: f64, length: f64) -> TriMeshData {
-    let tri = [(-a / 2.0, -a * 3f64.sqrt() / 6.0), (a / 2.0, -a * 3f64.sqrt() / 6.0), (0.0, a * 3f64.sqrt() / 3.0)];
+/// Prism over a regular `n`-gon of circumradius `r`, along x with `length`; closed and outward.
+fn ngon_prism(n: usize, r: f64, length: f64) -> TriMeshData {
     let mut vertices = Vec::new();
     for x in [-length / 2.0, length / 2.0] {
-        for (y, z) in tri {
-            vertices.push(Vec3::new(x, y, z));
+        for k in 0..n {
+            let a = std::f64::consts::TAU * k as f64 / n as f64;
+            vertices.push(Vec3::new(x, r * a.cos(), r * a.sin()));
         }
     }
-    let mut faces = vec![[0, 1, 2], [3, 4, 5], [0, 1, 4], [0, 4, 3], [1, 2, 5], [1, 5, 4], [2, 0, 3], [2, 3, 5]];
+    let n32 = n as u32;
+    let mut faces = Vec::new();
+    for k in 1..n32 - 1 {
+        faces.push([0, k, k + 1]);
+        faces.push([n32, n32 + k, n32 + k + 1]);
+    }
+    for k in 0..n32 {
+        let j = (k + 1) % n32;
+        faces.push([k, j, n32 + j]);
+        faces.push([k, n32 + j, n32 + k]);
+    }
     orient_outward(&vertices, &mut faces);
     TriMeshData { vertices, faces }
 }
@@ -86,13 +96,28 @@ fn regular_tetrahedron_has_four_cosets_at_its_inradius() {
 #[test]
 fn triangular_prism_has_five_cosets() {
     let (a, length) = (0.2, 0.35);
-    let object = solid(prism(a, length));
+    let object = solid(ngon_prism(3, a / 3f64.sqrt(), length));
     let set = imagine_stable_poses(&object, &StablePoseParams::default()).unwrap();
     let heights = sorted(set.poses.iter().map(|p| p.com_height).collect());
     assert_eq!(set.poses.len(), 5, "{heights:?}");
     // Three rectangular sides at the triangle's inradius, two triangular ends at half the length.
     let r = a / (2.0 * 3f64.sqrt());
     for (got, want) in heights.iter().zip([r, r, r, length / 2.0, length / 2.0]) {
+        assert!((got - want).abs() < 2e-3, "{heights:?}");
+    }
+}
+
+#[test]
+fn hexagonal_prism_stands_on_its_ends_too() {
+    // Eight cosets: six sides at the apothem, two ends at half the length. A half-space ground
+    // loses the two ends (its contact keeps a single support feature).
+    let (r, length) = (0.1, 0.3);
+    let object = solid(ngon_prism(6, r, length));
+    let set = imagine_stable_poses(&object, &StablePoseParams::default()).unwrap();
+    let heights = sorted(set.poses.iter().map(|p| p.com_height).collect());
+    assert_eq!(set.poses.len(), 8, "{heights:?}");
+    let apothem = r * (std::f64::consts::PI / 6.0).cos();
+    for (got, want) in heights.iter().zip([apothem; 6].iter().chain(&[length / 2.0; 2])) {
         assert!((got - want).abs() < 2e-3, "{heights:?}");
     }
 }
