@@ -201,6 +201,7 @@ fn imagine_stable_poses<'py>(
     d.set_item("com_height", ps.iter().map(|p| p.com_height).collect::<Vec<_>>().into_pyarray(py))?;
     d.set_item("count", ps.iter().map(|p| p.count as i64).collect::<Vec<_>>().into_pyarray(py))?;
     d.set_item("probability", ps.iter().map(|p| p.probability).collect::<Vec<_>>().into_pyarray(py))?;
+    d.set_item("uniform_probability", ps.iter().map(|p| p.uniform_probability).collect::<Vec<_>>().into_pyarray(py))?;
     let dr = &set.drops;
     d.set_item("drop_pitch", dr.iter().map(|x| x.pitch).collect::<Vec<_>>().into_pyarray(py))?;
     d.set_item("drop_roll", dr.iter().map(|x| x.roll).collect::<Vec<_>>().into_pyarray(py))?;

@@ -5,6 +5,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use rapier3d_f64::parry::mass_properties::MassProperties;
 use rapier3d_f64::parry::shape::SharedShape;
+use rapier3d_f64::parry::transformation::try_convex_hull;
 use rapier3d_f64::parry::transformation::vhacd::{VHACDParameters, VHACD};
 use rapier3d_f64::parry::transformation::voxelization::FillMode;
 
@@ -166,15 +167,36 @@ pub fn decompose(mesh: &TriMeshData, params: &DecompositionParams) -> Result<Vec
         fill_mode: FillMode::FloodFill { detect_cavities: false },
         ..VHACDParameters::default()
     };
-    let hulls = catch_unwind(AssertUnwindSafe(|| {
-        let v = VHACD::decompose(&vparams, &mesh.vertices, &mesh.faces, true);
-        v.compute_exact_convex_hulls(&mesh.vertices, &mesh.faces)
-    }))
-    .map_err(|_| EngineError::Simulation("convex decomposition panicked on this mesh".into()))?;
-    let pieces: Vec<TriMeshData> = hulls
-        .into_iter()
-        .filter(|(v, f)| v.len() >= 4 && !f.is_empty())
-        .map(|(vertices, faces)| TriMeshData { vertices, faces })
+    // V-HACD's clipping-plane search can hit a degenerate hull and panic (parry issue #223,
+    // seen on a rotated reference chair); a slightly different voxel grid avoids the degenerate
+    // configuration, so retry at neighbouring resolutions before giving up.
+    let retries = [0i64, 8, -8, 16, -16];
+    let vhacd = retries
+        .iter()
+        .map(|&dr| (params.resolution as i64 + dr).clamp(8, 512) as u32)
+        .find_map(|resolution| {
+            let p = VHACDParameters { resolution, ..vparams };
+            catch_unwind(AssertUnwindSafe(|| VHACD::decompose(&p, &mesh.vertices, &mesh.faces, true))).ok()
+        })
+        .ok_or_else(|| EngineError::Simulation("convex decomposition (V-HACD) failed at every resolution tried".into()))?;
+    // Each piece is the exact hull of the mesh's own surface inside the part's voxels. parry's
+    // `compute_exact_convex_hulls` unwraps its hull and panics on near-degenerate point sets
+    // (seen on a reference chair), so hull each part with the fallible routine and fall back
+    // to the part's voxel hull.
+    let pieces: Vec<TriMeshData> = vhacd
+        .voxel_parts()
+        .iter()
+        .filter_map(|part| {
+            let exact = catch_unwind(AssertUnwindSafe(|| part.compute_primitive_intersections(&mesh.vertices, &mesh.faces)))
+                .ok()
+                .and_then(|pts| try_convex_hull(&pts).ok());
+            let hull = exact.or_else(|| {
+                catch_unwind(AssertUnwindSafe(|| part.compute_convex_hull(1)))
+                    .ok()
+                    .and_then(|(pts, _)| try_convex_hull(&pts).ok())
+            });
+            hull.filter(|(v, f)| v.len() >= 4 && !f.is_empty()).map(|(vertices, faces)| TriMeshData { vertices, faces })
+        })
         .collect();
     if pieces.is_empty() {
         return Err(invalid_mesh("convex decomposition produced no piece with volume"));

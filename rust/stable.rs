@@ -164,6 +164,10 @@ pub struct StablePose {
     pub count: usize,
     /// `count` over the number of settled drops: an empirical landing probability.
     pub probability: f64,
+    /// Landing probability for a uniformly random release orientation: each drop weighted by
+    /// `|cos β|`, the density of the rotation group's uniform measure in ZYX angles. The plain
+    /// grid over-samples |β| near π/2; weighted, the drops agree with quasi-static analysis.
+    pub uniform_probability: f64,
 }
 
 /// The result of stable-pose imagination.
@@ -312,16 +316,20 @@ pub fn group_into_cosets(drops: &mut [DropOutcome], object: &RigidObject, eq: &E
                     com_height: d.pose.transform_point(com).z,
                     count: 0,
                     probability: 0.0,
+                    uniform_probability: 0.0,
                 });
                 poses.len() - 1
             }
         };
         poses[k].count += 1;
+        poses[k].uniform_probability += d.pitch.cos().abs();
         d.coset = Some(k);
     }
     let total: usize = poses.iter().map(|p| p.count).sum();
+    let total_weight: f64 = poses.iter().map(|p| p.uniform_probability).sum();
     for p in &mut poses {
         p.probability = p.count as f64 / total.max(1) as f64;
+        p.uniform_probability /= if total_weight > 0.0 { total_weight } else { 1.0 };
     }
     // Most probable first; the permutation is applied to the drops' coset indices too.
     let mut order: Vec<usize> = (0..poses.len()).collect();

@@ -45,7 +45,10 @@ class StablePose:
     count : int
         Number of settled drops that ended in this coset.
     probability : float
-        ``count`` over the settled drops: an empirical landing probability.
+        ``count`` over the settled drops: an empirical landing probability on the drop grid.
+    uniform_probability : float
+        Landing probability for a uniformly random release orientation: drops weighted by
+        ``|cos β|``, the uniform (Haar) measure of rotations in ZYX angles.
     """
 
     rotation: np.ndarray
@@ -57,6 +60,7 @@ class StablePose:
     com_height: float
     count: int
     probability: float
+    uniform_probability: float
 
     @property
     def transform(self) -> np.ndarray:
@@ -80,6 +84,7 @@ class StablePose:
             "com_height": self.com_height,
             "count": self.count,
             "probability": self.probability,
+            "uniform_probability": self.uniform_probability,
         }
 
 
@@ -252,8 +257,9 @@ def imagine_stable_poses(
     T = mesh.T_canonical_from_file
     Rc, tc = T[:3, :3], T[:3, 3]
     poses = []
-    for R_wc, p_wc, com_h, count, prob in zip(
-        raw["rotation"], raw["translation"], raw["com_height"], raw["count"], raw["probability"]
+    for R_wc, p_wc, com_h, count, prob, uprob in zip(
+        raw["rotation"], raw["translation"], raw["com_height"], raw["count"], raw["probability"],
+        raw["uniform_probability"],
     ):
         R = R_wc @ Rc
         p = R_wc @ tc + p_wc
@@ -269,6 +275,7 @@ def imagine_stable_poses(
                 com_height=float(com_h),
                 count=int(count),
                 probability=float(prob),
+                uniform_probability=float(uprob),
             )
         )
     drop_rotations = np.einsum("nij,jk->nik", raw["drop_rotation"], Rc)
