@@ -135,7 +135,7 @@ fn closed_mesh_mass<'py>(
 #[pyfunction]
 #[pyo3(signature = (pieces, mass, center_of_mass, inertia, *, n_pitch = 15, n_roll = 15, seed = 0,
     dt = 1.0 / 60.0, substeps = 4, friction = 0.8, restitution = 0.0, drop_clearance = 0.02,
-    perturbation = 0.05, perturbation_time = 0.3, settle_speed = 0.05, settle_displacement = 0.002,
+    perturbation = 0.05, perturbation_time = 0.3, angular_damping = 0.0, settle_speed = 0.05, settle_displacement = 0.002,
     settle_window = 0.25,
     max_time = 10.0, max_angle = 0.05, max_height = 0.01, threads = 0))]
 #[allow(clippy::too_many_arguments)]
@@ -155,6 +155,7 @@ fn imagine_stable_poses<'py>(
     drop_clearance: f64,
     perturbation: f64,
     perturbation_time: f64,
+    angular_damping: f64,
     settle_speed: f64,
     settle_displacement: f64,
     settle_window: f64,
@@ -180,6 +181,7 @@ fn imagine_stable_poses<'py>(
         drop_clearance,
         perturbation,
         perturbation_time,
+        angular_damping,
         settle: SettleParams { speed: settle_speed, displacement: settle_displacement, window: settle_window, max_time },
         equivalence: Equivalence { max_angle, max_height },
         threads,

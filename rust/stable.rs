@@ -52,6 +52,9 @@ pub struct StablePoseParams {
     pub perturbation: f64,
     /// How long the horizontal perturbation acts, seconds.
     pub perturbation_time: f64,
+    /// Angular velocity damping of the object, 1/s: rolling resistance that lets a rocking
+    /// object (curved runners, round backs) come to rest in seconds, as a real one does.
+    pub angular_damping: f64,
     /// When a drop counts as settled.
     pub settle: SettleParams,
     /// Coset tolerances.
@@ -73,6 +76,7 @@ impl Default for StablePoseParams {
             drop_clearance: 0.02,
             perturbation: 0.05,
             perturbation_time: 0.3,
+            angular_damping: 0.0,
             settle: SettleParams::default(),
             equivalence: Equivalence::default(),
             threads: 0,
@@ -107,6 +111,10 @@ impl StablePoseParams {
             format!("max_angle must be in (0, π), got {}", self.equivalence.max_angle),
         )?;
         check(self.equivalence.max_height > 0.0, format!("max_height must be positive, got {}", self.equivalence.max_height))?;
+        check(
+            self.angular_damping >= 0.0 && self.angular_damping <= 100.0,
+            format!("angular_damping must be in [0, 100] 1/s, got {}", self.angular_damping),
+        )?;
         check(self.threads <= 1024, format!("threads must be at most 1024, got {}", self.threads))?;
         self.settle.validate()
     }
@@ -255,7 +263,8 @@ fn simulate_drop(object: &RigidObject, orientation: Mat3, params: &StablePosePar
             .pose(rapier3d_f64::math::Pose::from_parts(start, Rotation::from_mat3(&orientation)))
             // Our own settle criterion decides when to stop; rapier's sleeping would freeze a
             // slow topple through a balance point.
-            .can_sleep(false),
+            .can_sleep(false)
+            .angular_damping(params.angular_damping),
     );
     world.insert_collider(
         ColliderBuilder::new(object.shape().clone())

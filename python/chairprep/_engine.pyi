@@ -33,6 +33,7 @@ def imagine_stable_poses(
     drop_clearance: float = 0.02,
     perturbation: float = 0.05,
     perturbation_time: float = 0.3,
+    angular_damping: float = 0.0,
     settle_speed: float = 0.05,
     settle_displacement: float = 0.002,
     settle_window: float = 0.25,

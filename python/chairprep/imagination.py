@@ -180,6 +180,7 @@ def imagine_stable_poses(
     restitution: float = 0.0,
     drop_clearance: float = 0.02,
     perturbation: float = 0.05,
+    angular_damping: float = 0.0,
     dt: float = 1.0 / 60.0,
     substeps: int = 4,
     max_time: float = 10.0,
@@ -208,6 +209,8 @@ def imagine_stable_poses(
         Gap under the object's lowest point at release, metres.
     perturbation : float
         Horizontal gravity during the first 0.3 s, fraction of g.
+    angular_damping : float
+        Angular velocity damping of the object, 1/s (rolling resistance; 0 = none).
     dt, substeps : float, int
         Physics step (seconds) and solver substeps per step.
     max_time : float
@@ -238,6 +241,7 @@ def imagine_stable_poses(
         restitution=_positive("restitution", restitution, 0, 1),
         drop_clearance=_positive("drop_clearance", drop_clearance, 0, 10),
         perturbation=_positive("perturbation", perturbation, 0, 0.5),
+        angular_damping=_positive("angular_damping", angular_damping, 0, 100),
         max_time=_positive("max_time", max_time, 0.5, 120),
         max_angle=_positive("max_angle", max_angle, 1e-6, np.pi - 1e-6),
         max_height=_positive("max_height", max_height, 1e-6, 10),
