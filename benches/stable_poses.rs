@@ -11,8 +11,6 @@ use chairprep_engine::math::Vec3;
 use chairprep_engine::shape::{box_mesh, decompose, DecompositionParams, MassProps, RigidObject, TriMeshData};
 use chairprep_engine::stable::{drop_once, imagine_stable_poses, StablePoseParams};
 use criterion::{criterion_group, criterion_main, Criterion};
-use rapier3d_f64::parry::mass_properties::MassProperties;
-use rapier3d_f64::parry::shape::SharedShape;
 
 fn chair_path() -> Option<PathBuf> {
     let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/calibration/chair_0890/chair_0890.obj");
@@ -35,12 +33,21 @@ fn load_obj(path: &PathBuf) -> TriMeshData {
 fn chair_object() -> Option<RigidObject> {
     let mesh = load_obj(&chair_path()?);
     let pieces = decompose(&mesh, &DecompositionParams::default()).expect("decomposition");
-    let parts: Vec<_> = pieces
+    // Mass of the union of pieces, each an exact closed hull (the timing does not depend on it).
+    let mass = pieces
         .iter()
-        .map(|p| (rapier3d_f64::math::Pose::IDENTITY, SharedShape::convex_hull(&p.vertices).unwrap()))
-        .collect();
-    let mp = MassProperties::from_compound(600.0, &parts);
-    let mass = MassProps { mass: mp.mass(), center_of_mass: mp.local_com, inertia: mp.reconstruct_inertia_matrix() };
+        .map(|p| MassProps::from_closed_mesh(p, 600.0).expect("closed hull"))
+        .reduce(|a, b| {
+            let m = a.mass + b.mass;
+            let c = (a.center_of_mass * a.mass + b.center_of_mass * b.mass) / m;
+            let shift = |p: &MassProps| {
+                let d = p.center_of_mass - c;
+                chairprep_engine::math::Mat3::from_diagonal(chairprep_engine::math::Vec3::splat(d.length_squared())) * p.mass
+                    - chairprep_engine::math::Mat3::from_cols(d * d.x, d * d.y, d * d.z) * p.mass
+            };
+            MassProps { mass: m, center_of_mass: c, inertia: a.inertia + shift(&a) + b.inertia + shift(&b) }
+        })
+        .expect("at least one piece");
     Some(RigidObject::new(pieces, mass).expect("object"))
 }
 

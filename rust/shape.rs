@@ -3,14 +3,14 @@
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
-use rapier3d_f64::parry::mass_properties::MassProperties;
-use rapier3d_f64::parry::shape::SharedShape;
-use rapier3d_f64::parry::transformation::try_convex_hull;
-use rapier3d_f64::parry::transformation::vhacd::{VHACDParameters, VHACD};
-use rapier3d_f64::parry::transformation::voxelization::FillMode;
+use rapier3d::parry::mass_properties::MassProperties;
+use rapier3d::parry::shape::SharedShape;
+use rapier3d::parry::transformation::try_convex_hull;
+use rapier3d::parry::transformation::vhacd::{VHACDParameters, VHACD};
+use rapier3d::parry::transformation::voxelization::FillMode;
 
 use crate::error::{invalid_mesh, invalid_param, EngineError, Result};
-use crate::math::{Mat3, Vec3};
+use crate::math::{from_sim, mat_to_sim, to_sim, Mat3, Vec3};
 
 /// A triangle mesh as plain data: vertices in metres, triangles as vertex indices.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -76,8 +76,10 @@ impl MassProps {
         if asym > 1e-6 * scale.max(1e-12) {
             return Err(invalid_param("inertia tensor is not symmetric"));
         }
-        let eig = MassProperties::with_inertia_matrix(self.center_of_mass, self.mass, m);
-        let p = eig.principal_inertia();
+        // nalgebra (rapier's own) in f64: the principal moments of a thin rod differ by 1e-6.
+        let r = crate::pose::mat_to_rows(&m);
+        let p = rapier3d::na::Matrix3::from_fn(|i, j| r[i][j]).symmetric_eigenvalues();
+        let p = Vec3::new(p[0], p[1], p[2]);
         let tol = 1e-9 * scale.max(1e-12);
         if p.min_element() <= 0.0 {
             return Err(invalid_param("inertia tensor is not positive definite"));
@@ -89,40 +91,46 @@ impl MassProps {
     }
 
     /// Exact mass properties of a closed, outward-oriented triangle mesh at `density` (kg/m³),
-    /// by signed-volume integrals. Open or inconsistently wound meshes give garbage here; the
-    /// Python intake fills those by voxels instead.
+    /// by signed-volume integrals over the tetrahedra that the triangles span with the origin
+    /// (in f64). Open or inward-wound meshes are rejected; the Python intake fills those by
+    /// voxels instead.
     pub fn from_closed_mesh(mesh: &TriMeshData, density: f64) -> Result<MassProps> {
         mesh.validate("mesh")?;
         if !(density.is_finite() && density > 0.0) {
             return Err(invalid_param(format!("density must be positive, got {density}")));
         }
-        let signed_volume: f64 = mesh
-            .faces
-            .iter()
-            .map(|f| {
-                let [a, b, c] = f.map(|i| mesh.vertices[i as usize]);
-                a.dot(b.cross(c)) / 6.0
-            })
-            .sum();
-        if !(signed_volume > 0.0) {
+        let mut volume = 0.0;
+        let mut first = Vec3::ZERO;
+        // ∫ x xᵀ dV over the tetrahedron (0, a, b, c) = V/20 · (Σ vᵢvᵢᵀ + (Σ vᵢ)(Σ vᵢ)ᵀ).
+        let mut second = Mat3::ZERO;
+        let outer = |u: Vec3, v: Vec3| Mat3::from_cols(u * v.x, u * v.y, u * v.z);
+        for f in &mesh.faces {
+            let [a, b, c] = f.map(|i| mesh.vertices[i as usize]);
+            let v = a.dot(b.cross(c)) / 6.0;
+            let s = a + b + c;
+            volume += v;
+            first += s * (v / 4.0);
+            second += (outer(a, a) + outer(b, b) + outer(c, c) + outer(s, s)) * (v / 20.0);
+        }
+        if !(volume > 0.0) {
             return Err(invalid_mesh(format!(
-                "signed volume is {signed_volume:.3e} m³: the mesh is open or its triangles face inwards"
+                "signed volume is {volume:.3e} m³: the mesh is open or its triangles face inwards"
             )));
         }
-        let mp = MassProperties::from_trimesh(density, &mesh.vertices, &mesh.faces);
-        let props = MassProps {
-            mass: mp.mass(),
-            center_of_mass: mp.local_com,
-            inertia: mp.reconstruct_inertia_matrix(),
-        };
+        let mass = density * volume;
+        let com = first / volume;
+        let about_com = second * density - outer(com, com) * mass;
+        let trace = about_com.col(0).x + about_com.col(1).y + about_com.col(2).z;
+        let props = MassProps { mass, center_of_mass: com, inertia: Mat3::from_diagonal(Vec3::splat(trace)) - about_com };
         props.validate().map_err(|e| {
             invalid_mesh(format!("mesh is not closed or not outward-oriented ({e})"))
         })?;
         Ok(props)
     }
 
-    pub(crate) fn to_parry(self) -> MassProperties {
-        MassProperties::with_inertia_matrix(self.center_of_mass, self.mass, self.inertia)
+    /// The f32 mass properties the simulation uses.
+    pub(crate) fn to_sim(self) -> MassProperties {
+        MassProperties::with_inertia_matrix(to_sim(self.center_of_mass), self.mass as f32, mat_to_sim(self.inertia))
     }
 }
 
@@ -160,7 +168,7 @@ pub fn decompose(mesh: &TriMeshData, params: &DecompositionParams) -> Result<Vec
     }
     let vparams = VHACDParameters {
         resolution: params.resolution,
-        concavity: params.concavity,
+        concavity: params.concavity as f32,
         max_convex_hulls: params.max_hulls,
         // Flood fill keeps closed meshes solid. On open meshes (scans, the reference chairs) it
         // leaks and leaves surface voxels; the exact hulls below still give every part volume.
@@ -171,12 +179,13 @@ pub fn decompose(mesh: &TriMeshData, params: &DecompositionParams) -> Result<Vec
     // seen on a rotated reference chair); a slightly different voxel grid avoids the degenerate
     // configuration, so retry at neighbouring resolutions before giving up.
     let retries = [0i64, 8, -8, 16, -16];
+    let points: Vec<_> = mesh.vertices.iter().map(|v| to_sim(*v)).collect();
     let vhacd = retries
         .iter()
         .map(|&dr| (params.resolution as i64 + dr).clamp(8, 512) as u32)
         .find_map(|resolution| {
             let p = VHACDParameters { resolution, ..vparams };
-            catch_unwind(AssertUnwindSafe(|| VHACD::decompose(&p, &mesh.vertices, &mesh.faces, true))).ok()
+            catch_unwind(AssertUnwindSafe(|| VHACD::decompose(&p, &points, &mesh.faces, true))).ok()
         })
         .ok_or_else(|| EngineError::Simulation("convex decomposition (V-HACD) failed at every resolution tried".into()))?;
     // Each piece is the exact hull of the mesh's own surface inside the part's voxels. parry's
@@ -187,7 +196,7 @@ pub fn decompose(mesh: &TriMeshData, params: &DecompositionParams) -> Result<Vec
         .voxel_parts()
         .iter()
         .filter_map(|part| {
-            let exact = catch_unwind(AssertUnwindSafe(|| part.compute_primitive_intersections(&mesh.vertices, &mesh.faces)))
+            let exact = catch_unwind(AssertUnwindSafe(|| part.compute_primitive_intersections(&points, &mesh.faces)))
                 .ok()
                 .and_then(|pts| try_convex_hull(&pts).ok());
             let hull = exact.or_else(|| {
@@ -195,7 +204,8 @@ pub fn decompose(mesh: &TriMeshData, params: &DecompositionParams) -> Result<Vec
                     .ok()
                     .and_then(|(pts, _)| try_convex_hull(&pts).ok())
             });
-            hull.filter(|(v, f)| v.len() >= 4 && !f.is_empty()).map(|(vertices, faces)| TriMeshData { vertices, faces })
+            hull.filter(|(v, f)| v.len() >= 4 && !f.is_empty())
+                .map(|(v, faces)| TriMeshData { vertices: v.into_iter().map(from_sim).collect(), faces })
         })
         .collect();
     if pieces.is_empty() {
@@ -236,19 +246,20 @@ impl RigidObject {
             if piece.vertices.is_empty() || piece.vertices.iter().any(|v| !v.is_finite()) {
                 return Err(invalid_mesh(format!("convex piece {i} is empty or not finite")));
             }
-            let hull = catch_unwind(AssertUnwindSafe(|| SharedShape::convex_hull(&piece.vertices)))
+            let points: Vec<_> = piece.vertices.iter().map(|v| to_sim(*v)).collect();
+            let hull = catch_unwind(AssertUnwindSafe(|| SharedShape::convex_hull(&points)))
                 .ok()
                 .flatten()
                 .ok_or_else(|| invalid_mesh(format!("convex piece {i} is flat or degenerate")))?;
             let (lo, hi) = piece.bounds();
             let size = (hi - lo).max_element();
-            if hull.mass_properties(1.0).mass() <= 1e-9 * size.powi(3) {
+            if (hull.mass_properties(1.0).mass() as f64) <= 1e-6 * size.powi(3) {
                 return Err(invalid_mesh(format!("convex piece {i} is flat or degenerate (no volume)")));
             }
             if let Some(poly) = hull.as_convex_polyhedron() {
-                support_points.extend_from_slice(poly.points());
+                support_points.extend(poly.points().iter().map(|p| from_sim(*p)));
             }
-            parts.push((rapier3d_f64::math::Pose::IDENTITY, hull));
+            parts.push((rapier3d::math::Pose::IDENTITY, hull));
         }
         let shape = SharedShape::compound(parts);
         Ok(RigidObject { pieces, mass, shape, support_points })
@@ -270,7 +281,7 @@ impl RigidObject {
         &self.mass
     }
 
-    /// The shared collision shape (cheap to clone into many worlds).
+    /// The shared collision shape, f32 (cheap to clone into many worlds).
     pub fn shape(&self) -> &SharedShape {
         &self.shape
     }
@@ -353,9 +364,10 @@ mod tests {
         let mesh = box_mesh(Vec3::new(0.2, 0.1, 0.05));
         let pieces = decompose(&mesh, &DecompositionParams::default()).unwrap();
         assert_eq!(pieces.len(), 1);
+        // Decomposition runs in f32: corners come back to f32 precision.
         let (lo, hi) = pieces[0].bounds();
-        assert!((hi - Vec3::new(0.2, 0.1, 0.05)).abs().max_element() < 1e-9);
-        assert!((lo + Vec3::new(0.2, 0.1, 0.05)).abs().max_element() < 1e-9);
+        assert!((hi - Vec3::new(0.2, 0.1, 0.05)).abs().max_element() < 1e-6);
+        assert!((lo + Vec3::new(0.2, 0.1, 0.05)).abs().max_element() < 1e-6);
     }
 
     #[test]

@@ -9,12 +9,12 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use rand_chacha::rand_core::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rapier3d_f64::math::Rotation;
-use rapier3d_f64::prelude::*;
+use rapier3d::math::Rotation;
+use rapier3d::prelude::*;
 use rayon::prelude::*;
 
 use crate::error::{invalid_param, EngineError, Result};
-use crate::math::{Mat3, Vec3};
+use crate::math::{from_sim, mat_to_sim, to_sim, Mat3, Vec3};
 use crate::pose::{rzyx, yaw_free, zyx_angles, Equivalence, Pose};
 use crate::settle::{SettleMonitor, SettleParams};
 use crate::shape::RigidObject;
@@ -22,9 +22,9 @@ use crate::shape::RigidObject;
 /// Standard gravity, m/s².
 pub const GRAVITY: f64 = 9.81;
 /// Half the side of the square ground slab, metres: room for any object up to 10 m to roll.
-const GROUND_HALF_WIDTH: f64 = 50.0;
+const GROUND_HALF_WIDTH: f32 = 50.0;
 /// Half the thickness of the ground slab, metres; its top face is the plane z = 0.
-const GROUND_HALF_THICKNESS: f64 = 0.5;
+const GROUND_HALF_THICKNESS: f32 = 0.5;
 
 /// Parameters of a stable-pose imagination run. Defaults follow the paper's grid (15 × 15).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -228,7 +228,7 @@ pub fn drop_once(object: &RigidObject, orientation: Mat3, params: &StablePosePar
 
 fn simulate_drop(object: &RigidObject, orientation: Mat3, params: &StablePoseParams, drop_index: usize) -> (Pose, bool, u32) {
     let mut world = PhysicsWorld::new();
-    world.integration_parameters.dt = params.dt;
+    world.integration_parameters.dt = params.dt as f32;
     world.integration_parameters.num_solver_iterations = params.substeps;
     // Rapier's contact clustering merges the manifolds of the compound's pieces; on a body
     // resting on several legs the merged contacts trade places every few steps and drive a
@@ -246,9 +246,9 @@ fn simulate_drop(object: &RigidObject, orientation: Mat3, params: &StablePosePar
         // tilt and topples a hexagonal prism standing on its end (measured); box–polyhedron
         // contacts clip the whole face.
         ColliderBuilder::cuboid(GROUND_HALF_WIDTH, GROUND_HALF_WIDTH, GROUND_HALF_THICKNESS)
-            .translation(Vec3::new(0.0, 0.0, -GROUND_HALF_THICKNESS))
-            .friction(params.friction)
-            .restitution(params.restitution),
+            .translation(rapier3d::math::Vector::new(0.0, 0.0, -GROUND_HALF_THICKNESS))
+            .friction(params.friction as f32)
+            .restitution(params.restitution as f32),
         Some(ground),
     );
 
@@ -260,17 +260,17 @@ fn simulate_drop(object: &RigidObject, orientation: Mat3, params: &StablePosePar
     let start = Vec3::new(0.0, 0.0, params.drop_clearance - lowest);
     let body = world.insert_body(
         RigidBodyBuilder::dynamic()
-            .pose(rapier3d_f64::math::Pose::from_parts(start, Rotation::from_mat3(&orientation)))
+            .pose(rapier3d::math::Pose::from_parts(to_sim(start), Rotation::from_mat3(&mat_to_sim(orientation)).normalize()))
             // Our own settle criterion decides when to stop; rapier's sleeping would freeze a
             // slow topple through a balance point.
             .can_sleep(false)
-            .angular_damping(params.angular_damping),
+            .angular_damping(params.angular_damping as f32),
     );
     world.insert_collider(
         ColliderBuilder::new(object.shape().clone())
-            .mass_properties(object.mass().to_parry())
-            .friction(params.friction)
-            .restitution(params.restitution),
+            .mass_properties(object.mass().to_sim())
+            .friction(params.friction as f32)
+            .restitution(params.restitution as f32),
         Some(body),
     );
 
@@ -285,20 +285,25 @@ fn simulate_drop(object: &RigidObject, orientation: Mat3, params: &StablePosePar
     let mut settled = false;
     let mut steps = 0;
     while steps < max_steps {
-        world.gravity = if steps < perturbed_steps { tilted } else { straight };
+        world.gravity = to_sim(if steps < perturbed_steps { tilted } else { straight });
         world.step();
         steps += 1;
         let rb = &world.bodies[body];
-        let iso = rb.position();
-        let pose = Pose::new(Mat3::from_quat(iso.rotation), iso.translation);
-        let quiet = monitor.update(&pose, rb.linvel(), rb.angvel());
+        let pose = sim_pose(rb.position());
+        let quiet = monitor.update(&pose, from_sim(rb.linvel()), from_sim(rb.angvel()));
         if quiet && steps > perturbed_steps {
             settled = true;
             break;
         }
     }
-    let iso = *world.bodies[body].position();
-    (Pose::new(Mat3::from_quat(iso.rotation), iso.translation), settled, steps)
+    (sim_pose(world.bodies[body].position()), settled, steps)
+}
+
+/// A pose read back from the f32 simulation; the quaternion is renormalised in f64 so that the
+/// rotation matrices users get are orthonormal to f64 precision.
+fn sim_pose(p: &rapier3d::math::Pose) -> Pose {
+    let q = p.rotation.as_dquat().normalize();
+    Pose::new(Mat3::from_quat(q), from_sim(p.translation))
 }
 
 /// Greedy grouping of settled drops into cosets, in drop order: a drop joins the first coset

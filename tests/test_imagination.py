@@ -131,9 +131,10 @@ def test_decomposition_pieces_cover_the_mesh():
     mesh = chairprep.load_mesh(example("toy_chair"))
     pieces = convex_pieces(mesh.vertices, mesh.faces, mesh.digest, method="vhacd")
     all_points = np.vstack([v for v, _ in pieces.pieces])
-    # Exact hulls of mesh vertices: the union's bounds are the mesh's bounds.
-    np.testing.assert_allclose(all_points.min(axis=0), mesh.vertices.min(axis=0), atol=1e-9)
-    np.testing.assert_allclose(all_points.max(axis=0), mesh.vertices.max(axis=0), atol=1e-9)
+    # Exact hulls of mesh vertices: the union's bounds are the mesh's bounds (to the f32
+    # precision the decomposition runs at).
+    np.testing.assert_allclose(all_points.min(axis=0), mesh.vertices.min(axis=0), atol=1e-6)
+    np.testing.assert_allclose(all_points.max(axis=0), mesh.vertices.max(axis=0), atol=1e-6)
 
 
 def test_result_serialises_to_json():
