@@ -2,7 +2,7 @@
 //! `chairprep.errors` tree. No physics here.
 
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{IntoPyArray, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -114,21 +114,6 @@ fn decompose<'py>(
         .collect())
 }
 
-/// Exact mass properties of a closed mesh: (mass, com (3,), inertia (3, 3)).
-#[pyfunction]
-fn closed_mesh_mass<'py>(
-    py: Python<'py>,
-    vertices: PyReadonlyArray2<'py, f64>,
-    faces: PyReadonlyArray2<'py, i64>,
-    density: f64,
-) -> PyResult<(f64, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>)> {
-    let mesh = mesh_data(&vertices, &faces)?;
-    let mp = MassProps::from_closed_mesh(&mesh, density).map_err(|e| to_py_err(py, e))?;
-    let c = mp.center_of_mass;
-    let rows = mat_to_rows(&mp.inertia);
-    Ok((mp.mass, vec![c.x, c.y, c.z].into_pyarray(py), PyArray2::from_vec2(py, &rows.map(|r| r.to_vec()).to_vec())?))
-}
-
 /// Stable-pose imagination of a rigid object given by convex pieces and mass properties.
 ///
 /// Returns a dict of numpy arrays; poses are of the object's body frame in the world.
@@ -234,7 +219,6 @@ fn chairprep_engine(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("build_profile", if cfg!(debug_assertions) { "debug" } else { "release" })?;
     m.add_function(wrap_pyfunction!(decompose, m)?)?;
-    m.add_function(wrap_pyfunction!(closed_mesh_mass, m)?)?;
     m.add_function(wrap_pyfunction!(imagine_stable_poses, m)?)?;
     m.add_function(wrap_pyfunction!(perceptible_difference, m)?)?;
     m.add_function(wrap_pyfunction!(zyx_angles, m)?)?;

@@ -109,6 +109,13 @@ def test_bad_rotations_raise_input_error(bad, match):
         chairprep.perceptible_difference(bad, np.eye(3))
 
 
+def test_bad_angles_raise_input_error():
+    with pytest.raises(InputError, match="yaw"):
+        rzyx(np.nan, 0, 0)
+    with pytest.raises(InputError, match="roll"):
+        rzyx(0, 0, "1")
+
+
 def test_bad_poses_and_tolerances():
     with pytest.raises(InputError, match="4, 4"):
         as_pose(np.eye(3))

@@ -14,9 +14,6 @@ def decompose(
     concavity: float = 0.01,
     max_hulls: int = 64,
 ) -> list[tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]]: ...
-def closed_mesh_mass(
-    vertices: npt.NDArray[np.float64], faces: npt.NDArray[np.int64], density: float
-) -> tuple[float, npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
 def imagine_stable_poses(
     pieces: list[tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]],
     mass: float,

@@ -77,6 +77,9 @@ def pose_matrix(R: np.ndarray, p: np.ndarray) -> np.ndarray:
 
 def rzyx(yaw: float, pitch: float, roll: float) -> np.ndarray:
     """``Rz(yaw) @ Ry(pitch) @ Rx(roll)``, angles in radians."""
+    for name, a in (("yaw", yaw), ("pitch", pitch), ("roll", roll)):
+        if isinstance(a, bool) or not isinstance(a, (int, float, np.integer, np.floating)) or not np.isfinite(a):
+            raise InputError(f"{name} must be a finite number of radians, got {a!r}")
     cz, sz = np.cos(yaw), np.sin(yaw)
     cy, sy = np.cos(pitch), np.sin(pitch)
     cx, sx = np.cos(roll), np.sin(roll)
