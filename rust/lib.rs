@@ -9,6 +9,7 @@
 //! support plane is z = 0.
 #![warn(missing_docs)]
 
+pub mod agent;
 pub mod error;
 pub mod pose;
 pub mod settle;
