@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import warnings
 from pathlib import Path
+
+import numpy as np
 
 __all__ = ["main"]
 
@@ -33,9 +34,12 @@ def _cmd_stable_poses(args) -> int:
     print(f"{mesh.name}: {len(result)} stable poses from {result.n_settled}/{result.n_drops} settled drops "
           f"in {result.seconds:.3f} s ({result.n_pieces} convex pieces, {result.decomposition})")
     print(f"{'#':>3} {'prob':>6} {'count':>5} {'height m':>9} {'com z m':>8} {'pitch°':>8} {'roll°':>8}")
+    def tidy(x: float, digits: int) -> float:
+        return round(x, digits) + 0.0  # no "-0.0000" for a height of -1e-6
+
     for i, p in enumerate(result):
-        print(f"{i:>3} {p.probability:6.3f} {p.count:5d} {p.height:9.4f} {p.com_height:8.4f} "
-              f"{p.pitch * 57.29578:8.2f} {p.roll * 57.29578:8.2f}")
+        print(f"{i:>3} {p.probability:6.3f} {p.count:5d} {tidy(p.height, 4):9.4f} {tidy(p.com_height, 4):8.4f} "
+              f"{tidy(np.degrees(p.pitch), 2):8.2f} {tidy(np.degrees(p.roll), 2):8.2f}")
     if args.json:
         Path(args.json).write_text(result.to_json(indent=2))
         print(f"wrote {args.json}")
