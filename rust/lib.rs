@@ -12,8 +12,10 @@
 pub mod agent;
 pub mod error;
 pub mod pose;
+pub mod sam;
 pub mod settle;
 pub mod shape;
+pub mod sitting;
 pub mod stable;
 
 #[cfg(feature = "python")]

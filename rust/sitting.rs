@@ -1,0 +1,315 @@
+//! Sitting drops: the passive agent dropped in its pre-sitting configuration onto a fixed object,
+//! simulated until it comes to rest, and read back (joint angles, link poses, per-link contacts
+//! with the object) for the sitting affordance model ([`crate::sam`]).
+//!
+//! One drop is one small [`PhysicsWorld`] configured like the stable-pose drops of
+//! [`crate::stable`]: z-up gravity, `dt` 1/60 s, 4 solver iterations, contact clustering off,
+//! CCD off, and a 1 m thick ground slab whose top face is the plane z = 0. The object is a fixed
+//! triangle-mesh collider ([`FixedObject`]); the caller places it so that it rests on that plane
+//! (e.g. in one of its stable poses).
+
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+use rapier3d::math::Rotation;
+use rapier3d::prelude::*;
+
+use crate::agent::{AgentSpec, Configuration, LinkContact, LinkContacts, LinkName, LinkShape, Ragdoll};
+use crate::error::{invalid_mesh, invalid_param, Result};
+use crate::math::{from_sim, mat_to_sim, to_sim};
+use crate::pose::Pose;
+use crate::settle::{SettleMonitor, SettleParams};
+use crate::shape::TriMeshData;
+use crate::stable::GRAVITY;
+
+/// Half the side of the square ground slab, metres.
+const GROUND_HALF_WIDTH: f32 = 50.0;
+/// Half the thickness of the ground slab, metres; its top face is the plane z = 0.
+const GROUND_HALF_THICKNESS: f32 = 0.5;
+/// Coulomb friction of the object and of the ground (the authors' value).
+pub const OBJECT_FRICTION: f64 = 1.0;
+
+/// A fixed (static) rigid object: its triangle mesh as a rapier trimesh collider, in a world pose.
+///
+/// The collider is built with `TriMeshFlags::FIX_INTERNAL_EDGES` (which also merges duplicate
+/// vertices and computes pseudo-normals, but does not assume outward orientation), so open and
+/// noisy scans are safe. Friction [`OBJECT_FRICTION`], restitution 0.
+#[derive(Clone)]
+pub struct FixedObject {
+    shape: SharedShape,
+    pose: Pose,
+}
+
+impl std::fmt::Debug for FixedObject {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("FixedObject").field("pose", &self.pose).finish_non_exhaustive()
+    }
+}
+
+impl FixedObject {
+    /// Validates `mesh` (non-empty, finite, indices in range; metres, object frame) and builds
+    /// its collider shape, to be placed at `pose` (body → world).
+    pub fn new(mesh: &TriMeshData, pose: &Pose) -> Result<FixedObject> {
+        mesh.validate("object mesh")?;
+        if !(pose.translation.is_finite() && pose.rotation.is_finite()) {
+            return Err(invalid_param("object pose is not finite"));
+        }
+        let vertices: Vec<Vector> = mesh.vertices.iter().map(|v| to_sim(*v)).collect();
+        let faces = mesh.faces.clone();
+        let built = catch_unwind(AssertUnwindSafe(move || {
+            SharedShape::trimesh_with_flags(vertices, faces, TriMeshFlags::FIX_INTERNAL_EDGES)
+        }));
+        let shape = match built {
+            Ok(Ok(s)) => s,
+            Ok(Err(e)) => return Err(invalid_mesh(format!("object mesh cannot be a trimesh collider: {e}"))),
+            Err(_) => return Err(invalid_mesh("object mesh cannot be a trimesh collider (the builder panicked)")),
+        };
+        Ok(FixedObject { shape, pose: *pose })
+    }
+
+    /// The object's world pose.
+    pub fn pose(&self) -> &Pose {
+        &self.pose
+    }
+
+    /// Inserts the object into `world` as a fixed body; returns its collider.
+    pub fn insert(&self, world: &mut PhysicsWorld) -> ColliderHandle {
+        let body = world.insert_body(RigidBodyBuilder::fixed().pose(sim_pose(&self.pose)));
+        world.insert_collider(
+            ColliderBuilder::new(self.shape.clone()).friction(OBJECT_FRICTION as f32).restitution(0.0),
+            Some(body),
+        )
+    }
+}
+
+fn sim_pose(p: &Pose) -> rapier3d::math::Pose {
+    rapier3d::math::Pose::from_parts(to_sim(p.translation), Rotation::from_mat3(&mat_to_sim(p.rotation)).normalize())
+}
+
+/// Parameters of one sitting drop.
+///
+/// Settle criterion of the agent: every link is watched by its own [`SettleMonitor`] (centre:
+/// the link's centre of mass; radius: the link's bounding radius, sphere radius or capsule
+/// half-length + radius), and the agent is settled at the first step where all nine links are
+/// settled at once (each below `settle.speed` for `settle.window` s and moved less than
+/// `settle.displacement` over that window). A drop not settled after `settle.max_time` s stops
+/// there and is reported unsettled.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SittingDropParams {
+    /// Physics step, seconds.
+    pub dt: f64,
+    /// Solver iterations per step (rapier's `num_solver_iterations`).
+    pub substeps: usize,
+    /// Settle criterion per link and the simulated-time cap (`settle.max_time`, seconds).
+    pub settle: SettleParams,
+    /// A contact point between a link and the object counts when its signed distance is at
+    /// most this, metres. PyBullet's `getContactPoints`, which the authors' thresholds were
+    /// tuned on, reports every manifold point closer than Bullet's contact breaking threshold,
+    /// 0.02 m; the default mirrors it. (With exact contacts the agent's pelvis sphere never
+    /// touches a flat seat while it sits on its thighs: at hip flexion ≥ 60° the thigh capsules
+    /// reach 0.22·s below the hip axis and the pelvis sphere only 0.08·s. Counting only touching
+    /// points, as [`Ragdoll::contact_counts`] does, gives P_pelvis = 0 on every seat.) Must be
+    /// in [0, 0.1]; the world's prediction distance is raised to it if needed.
+    pub contact_distance: f64,
+}
+
+impl Default for SittingDropParams {
+    fn default() -> Self {
+        // The authors ran 500 steps at 240 Hz (2.1 s); 4 s leaves room for slow slumps.
+        SittingDropParams {
+            dt: 1.0 / 60.0,
+            substeps: 4,
+            settle: SettleParams { speed: 0.05, displacement: 0.003, window: 0.25, max_time: 4.0 },
+            contact_distance: 0.02,
+        }
+    }
+}
+
+impl SittingDropParams {
+    /// Checks every range; errors name the parameter.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.dt > 1e-5 && self.dt <= 0.05) {
+            return Err(invalid_param(format!("dt must be in (1e-5, 0.05] s, got {}", self.dt)));
+        }
+        if !(1..=64).contains(&self.substeps) {
+            return Err(invalid_param(format!("substeps must be in [1, 64], got {}", self.substeps)));
+        }
+        if !(0.0..=0.1).contains(&self.contact_distance) {
+            return Err(invalid_param(format!("contact_distance must be in [0, 0.1] m, got {}", self.contact_distance)));
+        }
+        self.settle.validate()
+    }
+}
+
+/// The result of one sitting drop.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SittingOutcome {
+    /// Whether the agent came to rest before the cap.
+    pub settled: bool,
+    /// Physics steps simulated.
+    pub steps: u32,
+    /// Final joint angles (C_res); [`Configuration::ZERO`] for a failed drop.
+    pub joint_angles: Configuration,
+    /// Final world pose of every link frame, [`LinkName::ALL`] order; empty for a failed drop.
+    pub link_poses: Vec<(LinkName, Pose)>,
+    /// Final contacts of each link with the object only (not the ground): manifold points with
+    /// signed distance at most [`SittingDropParams::contact_distance`].
+    pub contacts: LinkContacts,
+    /// The simulation panicked or produced a non-finite state.
+    pub failed: bool,
+}
+
+impl SittingOutcome {
+    fn failed(steps: u32) -> SittingOutcome {
+        SittingOutcome {
+            settled: false,
+            steps,
+            joint_angles: Configuration::ZERO,
+            link_poses: Vec::new(),
+            contacts: LinkContacts::default(),
+            failed: true,
+        }
+    }
+
+    /// The final pose of one link, if the drop did not fail.
+    pub fn link_pose(&self, name: LinkName) -> Option<Pose> {
+        self.link_poses.iter().find(|(n, _)| *n == name).map(|(_, p)| *p)
+    }
+}
+
+/// A world configured like the stable-pose drops, with z-up gravity and the ground slab.
+fn new_world(params: &SittingDropParams) -> PhysicsWorld {
+    let mut world = PhysicsWorld::new();
+    world.gravity = Vector::new(0.0, 0.0, -GRAVITY as f32);
+    world.integration_parameters.dt = params.dt as f32;
+    world.integration_parameters.num_solver_iterations = params.substeps;
+    world.integration_parameters.contact_clustering = false;
+    world.integration_parameters.max_ccd_substeps = 0;
+    let prediction = world.integration_parameters.prediction_distance();
+    if (params.contact_distance as f32) > prediction {
+        world.integration_parameters.normalized_prediction_distance =
+            params.contact_distance as f32 / world.integration_parameters.length_unit;
+    }
+    let ground = world.insert_body(RigidBodyBuilder::fixed());
+    world.insert_collider(
+        ColliderBuilder::cuboid(GROUND_HALF_WIDTH, GROUND_HALF_WIDTH, GROUND_HALF_THICKNESS)
+            .translation(Vector::new(0.0, 0.0, -GROUND_HALF_THICKNESS))
+            .friction(OBJECT_FRICTION as f32)
+            .restitution(0.0),
+        Some(ground),
+    );
+    world
+}
+
+/// Drops the agent `spec` in the pre-sitting configuration C_pre, its pelvis frame at
+/// `pelvis_start`, onto the fixed `object` (mesh in its own frame, placed at `object_pose`),
+/// and simulates until the agent settles or `params.settle.max_time` is reached.
+///
+/// Input errors (bad mesh, bad parameters, non-finite poses) are returned as errors; a panic
+/// inside the simulation or a non-finite state becomes an outcome with `failed = true`.
+pub fn sitting_drop(
+    object: &TriMeshData,
+    object_pose: &Pose,
+    spec: &AgentSpec,
+    pelvis_start: &Pose,
+    params: &SittingDropParams,
+) -> Result<SittingOutcome> {
+    params.validate()?;
+    if !(pelvis_start.translation.is_finite() && pelvis_start.rotation.is_finite()) {
+        return Err(invalid_param("pelvis start pose is not finite"));
+    }
+    if !(spec.scale.is_finite() && spec.scale > 0.0) {
+        return Err(invalid_param(format!("agent scale must be positive, got {}", spec.scale)));
+    }
+    let fixed = FixedObject::new(object, object_pose)?;
+    let mut steps_done = 0u32;
+    let run = catch_unwind(AssertUnwindSafe(|| simulate(&fixed, spec, pelvis_start, params, &mut steps_done)));
+    Ok(match run {
+        Ok(Some(outcome)) => outcome,
+        Ok(None) | Err(_) => SittingOutcome::failed(steps_done),
+    })
+}
+
+fn bounding_radius(shape: &LinkShape) -> f64 {
+    match *shape {
+        LinkShape::Ball { radius } => radius,
+        LinkShape::Capsule { half_length, radius } => half_length + radius,
+    }
+}
+
+/// The drop itself; `None` on a non-finite state.
+fn simulate(
+    object: &FixedObject,
+    spec: &AgentSpec,
+    pelvis_start: &Pose,
+    params: &SittingDropParams,
+    steps_done: &mut u32,
+) -> Option<SittingOutcome> {
+    let mut world = new_world(params);
+    let collider = object.insert(&mut world);
+    let rag = Ragdoll::build(&mut world, spec, pelvis_start, &Configuration::pre_sitting());
+    let mut monitors: Vec<SettleMonitor> = spec
+        .links
+        .iter()
+        .map(|l| SettleMonitor::new(&params.settle, l.center, bounding_radius(&l.shape), params.dt))
+        .collect();
+    let max_steps = (params.settle.max_time / params.dt).ceil() as u32;
+    let mut settled = false;
+    while *steps_done < max_steps {
+        world.step();
+        *steps_done += 1;
+        let poses = rag.link_poses(&world);
+        let mut all_quiet = true;
+        for ((name, pose), monitor) in poses.iter().zip(monitors.iter_mut()) {
+            if !(pose.translation.is_finite() && pose.rotation.is_finite()) {
+                return None;
+            }
+            let rb = &world.bodies[rag.body(*name)];
+            let quiet = monitor.update(pose, from_sim(rb.linvel()), from_sim(rb.angvel()));
+            all_quiet &= quiet;
+        }
+        if all_quiet {
+            settled = true;
+            break;
+        }
+    }
+    let joint_angles = rag.joint_angles(&world);
+    if joint_angles.angles.iter().any(|a| !a.is_finite()) {
+        return None;
+    }
+    Some(SittingOutcome {
+        settled,
+        steps: *steps_done,
+        joint_angles,
+        link_poses: rag.link_poses(&world),
+        contacts: count_contacts(&world, &rag, collider, params.contact_distance),
+        failed: false,
+    })
+}
+
+/// Per link, the narrow phase's manifold points with collider `other` whose signed distance is at
+/// most `max_dist`, and their mean world height (the midpoint of the two witness points).
+pub fn count_contacts(world: &PhysicsWorld, rag: &Ragdoll, other: ColliderHandle, max_dist: f64) -> LinkContacts {
+    let mut out = LinkContacts::default();
+    for (k, &name) in LinkName::ALL.iter().enumerate() {
+        let co = rag.collider(name);
+        let Some(pair) = world.narrow_phase.contact_pair(co, other) else { continue };
+        let (Some(c1), Some(c2)) = (world.colliders.get(pair.collider1), world.colliders.get(pair.collider2)) else {
+            continue;
+        };
+        let mut n = 0usize;
+        let mut sum_z = 0.0f64;
+        for m in pair.manifolds() {
+            let p1 = m.subshape_pos1().map_or(*c1.position(), |s| *c1.position() * *s);
+            let p2 = m.subshape_pos2().map_or(*c2.position(), |s| *c2.position() * *s);
+            for pt in &m.points {
+                if (pt.dist as f64) <= max_dist {
+                    let w = 0.5 * (from_sim(p1 * pt.local_p1) + from_sim(p2 * pt.local_p2));
+                    n += 1;
+                    sum_z += w.z;
+                }
+            }
+        }
+        out.links[k] = LinkContact { count: n, mean_height: if n > 0 { sum_z / n as f64 } else { 0.0 } };
+    }
+    out
+}
