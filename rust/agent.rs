@@ -201,6 +201,14 @@ pub struct AgentSpec {
     pub joints: Vec<JointSpec>,
     /// Global scale of this spec relative to the URDF (1 for [`AgentSpec::reference`]).
     pub scale: f64,
+    /// Stiffness of the position motors that hold the chest's sideways lean and twist
+    /// (chest_rotx, chest_roty) at their initial angles, as a multiple of the angular
+    /// acceleration gravity gives the chest about its joint (dimensionless, scale-free). The
+    /// authors hold chest_rotx with a weak motor; without a hold the torso slumps sideways onto a
+    /// joint limit and no drop on a chair passes the link score (measured: L 1.6–3.0 on a
+    /// child-size chair). Forward–backward flexion (chest_rotz) stays free, so the back still
+    /// reclines onto a backrest. 3.0 is the smallest of 0.3, 1, 3 at which chair drops sit.
+    pub chest_hold: f64,
 }
 
 /// The agent's global scale for an object whose middle OBB extent is `middle_extent` metres:
@@ -278,7 +286,7 @@ impl AgentSpec {
             joint("left_hip_rotz", Pelvis, LeftThigh, l_hip, Z, -1.0, 2.09, 8.0, 0.5),
             joint("left_knee", LeftThigh, LeftShank, knee, Z, -2.09, 0.0, 3.0, 1.0),
         ];
-        AgentSpec { links, joints, scale: 1.0 }
+        AgentSpec { links, joints, scale: 1.0, chest_hold: 3.0 }
     }
 
     /// This spec scaled by `s`: lengths × s, masses × s³, inertias × s⁵, damping × s^4.5, joint
@@ -310,7 +318,7 @@ impl AgentSpec {
                 ..*j
             })
             .collect();
-        AgentSpec { links, joints, scale: self.scale * s }
+        AgentSpec { links, joints, scale: self.scale * s, chest_hold: self.chest_hold }
     }
 
     /// Total mass of the links, kg.
@@ -514,11 +522,19 @@ impl Ragdoll {
                     )
                 };
                 let anchor1 = if i == k { j0.anchor } else { Vec3::ZERO };
-                let joint = RevoluteJointBuilder::new(to_sim(j.axis))
+                let mut joint = RevoluteJointBuilder::new(to_sim(j.axis))
                     .local_anchor1(to_sim(anchor1))
                     .local_anchor2(Vector::ZERO)
                     .limits([j.lower as f32, j.upper as f32])
                     .contacts_enabled(false);
+                if spec.chest_hold > 0.0 && (j.name == "chest_rotx" || j.name == "chest_roty") {
+                    // Acceleration-based motor: stiffness in 1/s², relative to g / lever, the
+                    // angular acceleration gravity gives the chest about its joint; critically
+                    // damped.
+                    let lever = child.center.length().max(1e-6);
+                    let k = spec.chest_hold * 9.81 / lever;
+                    joint = joint.motor_position(q.angles[i] as f32, k as f32, (2.0 * k.sqrt()) as f32);
+                }
                 world
                     .insert_multibody_joint(prev, body, joint)
                     .expect("the agent's joints form a tree");

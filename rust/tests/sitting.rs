@@ -300,10 +300,12 @@ fn chair_drop_sits_and_is_deterministic() {
         let x = j as f64 * 0.03;
         let a = drop(&format!("chair, x = {x:.2}"), &c, &Pose::IDENTITY, &c, x, z);
         assert!(!a.outcome.failed);
-        // Only the front offset settles within the 4 s cap (measured: at j = 0, 1 the torso
-        // slumps sideways over the back and keeps creeping); see the report.
-        if j == 2 {
+        // With the chest hold, the two drops over the seat's middle settle into a correct
+        // sitting (measured J 0.58 / 1.14, L 0.05 / 0.15, C 17 / 8); the front-most one is still
+        // sliding off the seat edge at the 4 s cap.
+        if j < 2 {
             assert!(a.outcome.settled, "chair drop did not settle");
+            assert!(a.sam.correct, "a chair drop at x = {x} is not a correct sitting: {:?}", a.sam.reasons);
         }
         assert!(a.outcome.contacts.get(LinkName::Pelvis).count > 0, "no pelvis contact with the chair");
         assert!(
@@ -322,11 +324,14 @@ fn chair_drop_sits_and_is_deterministic() {
 }
 
 #[test]
-fn table_drop_reports_its_scores() {
+fn table_drop_is_not_a_correct_sitting() {
     let t = table();
     let d = drop("table", &t, &Pose::IDENTITY, &t, 0.0, start_height(&t));
     assert!(!d.outcome.failed);
     assert!(d.outcome.contacts.get(LinkName::Pelvis).count > 0, "the pelvis should land on the table top");
+    // A table top has no back: the agent lies on it, which is not sitting.
+    assert!(!d.sam.correct);
+    assert!(d.sam.reasons.contains(&"link score L too high"), "{:?}", d.sam.reasons);
 }
 
 #[test]
