@@ -10,6 +10,7 @@
 #![warn(missing_docs)]
 
 pub mod agent;
+pub mod classify;
 pub mod error;
 pub mod pose;
 pub mod sam;

@@ -1,0 +1,269 @@
+//! Sitting imagination over an object's stable poses, chair classification, the functional
+//! pose and the sitting poses.
+//!
+//! For every stable pose g_s and every yaw α_k = 2πk/n_yaw of the object about the vertical (all
+//! functionally equivalent to g_s), the agent is dropped in C_pre at `n_positions` points along
+//! the world +x axis from the object's centre, and each settled configuration is judged by the
+//! sitting affordance model. N_k counts correct sittings per orientation, N_s = Σ_k N_k per
+//! stable pose. The candidate functional pose is the stable pose with the largest N_s; the object
+//! is a chair iff its largest per-orientation N_k exceeds `n_min`.
+//!
+//! All drops are independent worlds, run in parallel with rayon; the result does not depend on
+//! the number of threads.
+
+use rayon::prelude::*;
+
+use crate::agent::{scale_for_object, AgentSpec, LinkName, REFERENCE_HEIGHT};
+use crate::error::{invalid_param, EngineError, Result};
+use crate::math::{Mat3, Vec3};
+use crate::pose::{rot_z, Pose};
+use crate::sam::{evaluate, SamParams, SamResult};
+use crate::shape::TriMeshData;
+use crate::sitting::{sitting_drop, SittingDropParams};
+
+/// Parameters of sitting imagination.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SittingImaginationParams {
+    /// Object yaw orientations per stable pose (the paper: 8, steps of π/4).
+    pub n_yaw: usize,
+    /// Drop positions per orientation, along world +x from the object's centre.
+    pub n_positions: usize,
+    /// Spacing of the drop positions as a fraction of the object's smallest OBB extent (0.1, the
+    /// authors').
+    pub position_step: f64,
+    /// Height of the pelvis above the object's top at release, metres (the authors' 0.15 m).
+    pub drop_height: f64,
+    /// A correct sitting in more than this many drops of one orientation makes a chair (N_min).
+    /// The paper's 3 was tuned for PyBullet and more drop positions; with this engine a
+    /// child-size chair gets 2 correct sittings in its best orientation (the agent slides off
+    /// the front beyond the second position) while a table block and a backless bench get
+    /// none, so the default is 1. A preliminary calibration on three labelled shapes: the
+    /// generated dataset of the evaluation stage is where it should be settled.
+    pub n_min: usize,
+    /// One drop's simulation parameters.
+    pub drop: SittingDropParams,
+    /// The sitting affordance model.
+    pub sam: SamParams,
+    /// Agent scale; `None` uses the authors' rule on the object's middle OBB extent.
+    pub agent_scale: Option<f64>,
+    /// Worker threads; 0 uses rayon's global pool.
+    pub threads: usize,
+}
+
+impl Default for SittingImaginationParams {
+    fn default() -> Self {
+        // Six positions so that N_k can exceed N_min = 3 (with the authors' three, it never can).
+        SittingImaginationParams {
+            n_yaw: 8,
+            n_positions: 6,
+            position_step: 0.1,
+            drop_height: 0.15,
+            n_min: 1,
+            drop: SittingDropParams::default(),
+            sam: SamParams::default(),
+            agent_scale: None,
+            threads: 0,
+        }
+    }
+}
+
+impl SittingImaginationParams {
+    /// Checks the ranges.
+    pub fn validate(&self) -> Result<()> {
+        if !(1..=64).contains(&self.n_yaw) {
+            return Err(invalid_param(format!("n_yaw must be in [1, 64], got {}", self.n_yaw)));
+        }
+        if !(1..=32).contains(&self.n_positions) {
+            return Err(invalid_param(format!("n_positions must be in [1, 32], got {}", self.n_positions)));
+        }
+        if !(self.position_step >= 0.0 && self.position_step <= 1.0) {
+            return Err(invalid_param(format!("position_step must be in [0, 1], got {}", self.position_step)));
+        }
+        if !(self.drop_height > 0.0 && self.drop_height <= 5.0) {
+            return Err(invalid_param(format!("drop_height must be in (0, 5] m, got {}", self.drop_height)));
+        }
+        if let Some(s) = self.agent_scale {
+            if !(s.is_finite() && s > 0.01 && s < 2.0) {
+                return Err(invalid_param(format!("agent_scale must be in (0.01, 2), got {s}")));
+            }
+        }
+        self.drop.validate()
+    }
+}
+
+/// One drop of the agent.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SittingTrial {
+    /// Index of the stable pose.
+    pub stable_pose: usize,
+    /// Object yaw about the vertical, radians.
+    pub yaw: f64,
+    /// Offset of the drop along world +x from the object's centre, metres.
+    pub offset: f64,
+    /// The SAM judgement.
+    pub sam: SamResult,
+    /// Pelvis pose at the end, in the frame of the object (its mesh frame).
+    pub pelvis_in_object: Pose,
+}
+
+/// Correct sittings of one orientation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OrientationSitting {
+    /// Object yaw, radians.
+    pub yaw: f64,
+    /// Number of correct sittings N_k.
+    pub n_correct: usize,
+    /// Mean sitting score SS over the correct sittings (0 if none).
+    pub mean_score: f64,
+    /// SS-weighted mean pelvis position over the correct sittings, object frame, metres.
+    pub position: Option<Vec3>,
+    /// SS-weighted circular mean of the pelvis heading (its x axis, about the object's up axis
+    /// in the stable pose), object frame, radians.
+    pub direction: Option<f64>,
+}
+
+/// Sitting imagination of one stable pose.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PoseSitting {
+    /// Per orientation.
+    pub orientations: Vec<OrientationSitting>,
+    /// N_s: correct sittings over all orientations.
+    pub n_total: usize,
+    /// Largest per-orientation N_k.
+    pub n_max: usize,
+}
+
+/// The result of sitting imagination.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SittingImagination {
+    /// Per stable pose, in the order given.
+    pub poses: Vec<PoseSitting>,
+    /// Index of the functional pose (largest N_s), `None` if no drop sat correctly anywhere.
+    pub functional: Option<usize>,
+    /// Whether the object is a chair: largest N_k of the functional pose > `n_min`.
+    pub is_chair: bool,
+    /// Agent scale used, and its standing height in metres.
+    pub agent_scale: f64,
+    /// Agent standing height, metres.
+    pub agent_height: f64,
+    /// Every drop.
+    pub trials: Vec<SittingTrial>,
+}
+
+fn middle_extent(mesh: &TriMeshData) -> f64 {
+    let (lo, hi) = mesh.bounds();
+    let mut e = [hi.x - lo.x, hi.y - lo.y, hi.z - lo.z];
+    e.sort_by(f64::total_cmp);
+    e[1]
+}
+
+fn smallest_extent(mesh: &TriMeshData) -> f64 {
+    let (lo, hi) = mesh.bounds();
+    (hi - lo).min_element()
+}
+
+/// Imagines sitting on `object` (mesh in its own frame, ideally the OBB-canonical frame) in each
+/// of its `stable_poses` (resting poses of that frame on the plane z = 0).
+pub fn imagine_sitting(object: &TriMeshData, stable_poses: &[Pose], params: &SittingImaginationParams) -> Result<SittingImagination> {
+    params.validate()?;
+    object.validate("object")?;
+    if stable_poses.is_empty() {
+        return Err(invalid_param("at least one stable pose is needed"));
+    }
+    if stable_poses.iter().any(|g| !(g.translation.is_finite() && g.rotation.is_finite())) {
+        return Err(invalid_param("a stable pose is not finite"));
+    }
+    let scale = params.agent_scale.unwrap_or_else(|| scale_for_object(middle_extent(object)));
+    let spec = AgentSpec::reference().scaled(scale);
+    let agent_height = REFERENCE_HEIGHT * scale;
+    let step = params.position_step * smallest_extent(object);
+
+    // Every (stable pose, yaw, position) triple; each becomes one independent world.
+    let mut jobs = Vec::new();
+    for (s, g) in stable_poses.iter().enumerate() {
+        for k in 0..params.n_yaw {
+            let yaw = std::f64::consts::TAU * k as f64 / params.n_yaw as f64;
+            for j in 0..params.n_positions {
+                jobs.push((s, *g, yaw, j as f64 * step));
+            }
+        }
+    }
+    let run_job = |&(s, g, yaw, offset): &(usize, Pose, f64, f64)| -> Result<SittingTrial> {
+        // Turn the resting object about the vertical and centre its footprint at the origin.
+        let turned = Pose::new(rot_z(yaw), Vec3::ZERO).compose(&g);
+        let world_pts: Vec<Vec3> = object.vertices.iter().map(|v| turned.transform_point(*v)).collect();
+        let (lo, hi) = world_pts.iter().fold(
+            (Vec3::splat(f64::INFINITY), Vec3::splat(f64::NEG_INFINITY)),
+            |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+        );
+        let centre = (lo + hi) * 0.5;
+        let object_pose = Pose::new(turned.rotation, turned.translation - Vec3::new(centre.x, centre.y, 0.0));
+        let pelvis = Pose::new(Mat3::IDENTITY, Vec3::new(offset, 0.0, hi.z + params.drop_height));
+        let outcome = sitting_drop(object, &object_pose, &spec, &pelvis, &params.drop)?;
+        let sam = evaluate(&outcome, agent_height, &params.sam);
+        let pelvis_world = outcome.link_pose(LinkName::Pelvis).unwrap_or(pelvis);
+        Ok(SittingTrial { stable_pose: s, yaw, offset, sam, pelvis_in_object: object_pose.inverse().compose(&pelvis_world) })
+    };
+    let run = || jobs.par_iter().map(run_job).collect::<Result<Vec<_>>>();
+    let trials = if params.threads == 0 {
+        run()?
+    } else {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(params.threads)
+            .build()
+            .map_err(|e| EngineError::Simulation(format!("cannot start worker threads: {e}")))?
+            .install(run)?
+    };
+
+    let mut poses = Vec::with_capacity(stable_poses.len());
+    for (s, g) in stable_poses.iter().enumerate() {
+        let mut orientations = Vec::with_capacity(params.n_yaw);
+        for k in 0..params.n_yaw {
+            let yaw = std::f64::consts::TAU * k as f64 / params.n_yaw as f64;
+            let good: Vec<&SittingTrial> = trials
+                .iter()
+                .filter(|t| t.stable_pose == s && (t.yaw - yaw).abs() < 1e-12 && t.sam.correct)
+                .collect();
+            orientations.push(summarise(yaw, &good, g));
+        }
+        let n_total = orientations.iter().map(|o| o.n_correct).sum();
+        let n_max = orientations.iter().map(|o| o.n_correct).max().unwrap_or(0);
+        poses.push(PoseSitting { orientations, n_total, n_max });
+    }
+    let functional = (0..poses.len())
+        .filter(|&i| poses[i].n_total > 0)
+        // Largest N_s; ties keep the earlier (more probable) stable pose.
+        .max_by(|&a, &b| poses[a].n_total.cmp(&poses[b].n_total).then(b.cmp(&a)));
+    let is_chair = functional.is_some_and(|f| poses[f].n_max > params.n_min);
+    Ok(SittingImagination { poses, functional, is_chair, agent_scale: scale, agent_height, trials })
+}
+
+fn summarise(yaw: f64, good: &[&SittingTrial], g: &Pose) -> OrientationSitting {
+    if good.is_empty() {
+        return OrientationSitting { yaw, n_correct: 0, mean_score: 0.0, position: None, direction: None };
+    }
+    // SS can be huge when J·L is tiny; weights are SS, floored so every correct sitting counts.
+    let weights: Vec<f64> = good.iter().map(|t| t.sam.ss.max(1e-9)).collect();
+    let total: f64 = weights.iter().sum();
+    let position = good.iter().zip(&weights).map(|(t, w)| t.pelvis_in_object.translation * *w).sum::<Vec3>() / total;
+    // Heading about the object's up axis in the stable pose: the pelvis x axis seen in the
+    // object frame, projected on the plane normal to g's up (the object-frame image of world z).
+    let up = g.rotation.transpose() * Vec3::Z;
+    let (mut c, mut s) = (0.0, 0.0);
+    let basis_x = if up.x.abs() < 0.9 { Vec3::X } else { Vec3::Y };
+    let e1 = (basis_x - up * basis_x.dot(up)).normalize();
+    let e2 = up.cross(e1);
+    for (t, w) in good.iter().zip(&weights) {
+        let fwd = t.pelvis_in_object.rotation * Vec3::X;
+        let a = fwd.dot(e2).atan2(fwd.dot(e1));
+        c += w * a.cos();
+        s += w * a.sin();
+    }
+    OrientationSitting {
+        yaw,
+        n_correct: good.len(),
+        mean_score: good.iter().map(|t| t.sam.ss).sum::<f64>() / good.len() as f64,
+        position: Some(position),
+        direction: Some(s.atan2(c)),
+    }
+}

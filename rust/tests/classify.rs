@@ -1,0 +1,90 @@
+//! The whole imagination in Rust: stable poses, then sitting drops in each, then the verdict.
+//! Labelled examples: a child-size chair (seat block + back) is a chair whose functional pose is
+//! upright; a table-like block and a low flat slab (a bench without a back) are not chairs.
+
+use chairprep_engine::classify::{imagine_sitting, SittingImaginationParams};
+use chairprep_engine::math::Vec3;
+use chairprep_engine::pose::Pose;
+use chairprep_engine::shape::{MassProps, RigidObject, TriMeshData};
+use chairprep_engine::stable::{imagine_stable_poses, StablePoseParams};
+
+fn add_box(m: &mut TriMeshData, lo: [f64; 3], hi: [f64; 3]) {
+    let b = m.vertices.len() as u32;
+    for i in 0..8 {
+        m.vertices.push(Vec3::new(
+            if i & 1 == 0 { lo[0] } else { hi[0] },
+            if i & 2 == 0 { lo[1] } else { hi[1] },
+            if i & 4 == 0 { lo[2] } else { hi[2] },
+        ));
+    }
+    let quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
+    for q in quads {
+        m.faces.push([b + q[0], b + q[1], b + q[2]]);
+        m.faces.push([b + q[0], b + q[2], b + q[3]]);
+    }
+}
+
+fn boxes(parts: &[([f64; 3], [f64; 3])]) -> (TriMeshData, Vec<TriMeshData>) {
+    let mut whole = TriMeshData::default();
+    let mut pieces = Vec::new();
+    for &(lo, hi) in parts {
+        add_box(&mut whole, lo, hi);
+        let mut p = TriMeshData::default();
+        add_box(&mut p, lo, hi);
+        pieces.push(p);
+    }
+    (whole, pieces)
+}
+
+/// Stable poses of an object made of touching boxes (its pieces), most probable first.
+fn stable_poses(whole: &TriMeshData, pieces: Vec<TriMeshData>) -> Vec<Pose> {
+    let mass = MassProps::from_closed_mesh(whole, 600.0).unwrap();
+    let object = RigidObject::new(pieces, mass).unwrap();
+    let set = imagine_stable_poses(&object, &StablePoseParams::default()).unwrap();
+    set.poses.iter().map(|p| p.pose).collect()
+}
+
+#[test]
+fn a_chair_is_a_chair_and_sits_upright() {
+    // Seat block 0.3 × 0.3 m, top at 0.28 m; back 0.03 m thick, 0.3 m tall, at −x.
+    let (whole, pieces) = boxes(&[([-0.15, -0.15, 0.0], [0.15, 0.15, 0.28]), ([-0.15, -0.15, 0.28], [-0.12, 0.15, 0.58])]);
+    let poses = stable_poses(&whole, pieces);
+    let t = std::time::Instant::now();
+    let r = imagine_sitting(&whole, &poses, &SittingImaginationParams::default()).unwrap();
+    eprintln!("chair: {} stable poses, {} drops in {:?}", poses.len(), r.trials.len(), t.elapsed());
+    for (i, p) in r.poses.iter().enumerate() {
+        eprintln!("  pose {i}: up {:.2?} N_s {} N per yaw {:?}", poses[i].rotation.row(2), p.n_total,
+            p.orientations.iter().map(|o| o.n_correct).collect::<Vec<_>>());
+    }
+    assert!(r.is_chair, "a chair was not recognised");
+    let f = r.functional.unwrap();
+    // Upright: the object's own z axis points up in the functional pose.
+    assert!(poses[f].rotation.row(2).z > 0.99, "functional pose is not upright: {:?}", poses[f].rotation.row(2));
+    // Sitting positions lie over the seat (object frame: |x|, |y| < 0.15, above the seat top).
+    for o in r.poses[f].orientations.iter().filter(|o| o.n_correct > 0) {
+        let p = o.position.unwrap();
+        assert!(p.x.abs() < 0.2 && p.y.abs() < 0.2 && p.z > 0.28, "{p:?}");
+    }
+}
+
+#[test]
+fn a_table_block_and_a_backless_bench_are_not_chairs() {
+    for (name, parts) in [
+        ("table block", vec![([-0.3, -0.3, 0.0], [0.3, 0.3, 0.45])]),
+        ("bench", vec![([-0.4, -0.15, 0.0], [0.4, 0.15, 0.28])]),
+    ] {
+        let (whole, pieces) = boxes(&parts);
+        let poses = stable_poses(&whole, pieces);
+        let r = imagine_sitting(&whole, &poses, &SittingImaginationParams::default()).unwrap();
+        eprintln!("{name}: N_s per pose {:?}", r.poses.iter().map(|p| p.n_total).collect::<Vec<_>>());
+        assert!(!r.is_chair, "{name} was taken for a chair");
+    }
+}
+
+#[test]
+fn bad_input_is_an_error() {
+    let (whole, _) = boxes(&[([0.0; 3], [0.3, 0.3, 0.3])]);
+    assert!(imagine_sitting(&whole, &[], &SittingImaginationParams::default()).is_err());
+    let p = SittingImaginationParams { n_yaw: 0, ..Default::default() };
+    assert!(imagine_sitting(&whole, &[Pose::IDENTITY], &p).is_err());
+}
