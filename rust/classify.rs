@@ -117,9 +117,10 @@ pub struct OrientationSitting {
     pub mean_score: f64,
     /// SS-weighted mean pelvis position over the correct sittings, object frame, metres.
     pub position: Option<Vec3>,
-    /// SS-weighted circular mean of the pelvis heading (its x axis, about the object's up axis
-    /// in the stable pose), object frame, radians.
-    pub direction: Option<f64>,
+    /// Sitting direction: the SS-weighted circular mean of the pelvis heading (its forward x
+    /// axis, projected on the plane normal to the up direction of the stable pose), as a unit
+    /// vector in the object frame. A vector rather than an angle, so that it maps to any frame.
+    pub direction: Option<Vec3>,
 }
 
 /// Sitting imagination of one stable pose.
@@ -246,24 +247,22 @@ fn summarise(yaw: f64, good: &[&SittingTrial], g: &Pose) -> OrientationSitting {
     let weights: Vec<f64> = good.iter().map(|t| t.sam.ss.max(1e-9)).collect();
     let total: f64 = weights.iter().sum();
     let position = good.iter().zip(&weights).map(|(t, w)| t.pelvis_in_object.translation * *w).sum::<Vec3>() / total;
-    // Heading about the object's up axis in the stable pose: the pelvis x axis seen in the
-    // object frame, projected on the plane normal to g's up (the object-frame image of world z).
+    // The circular mean of headings is the direction of the weighted sum of unit heading
+    // vectors, taken in the plane normal to the stable pose's up (world z seen from the object).
     let up = g.rotation.transpose() * Vec3::Z;
-    let (mut c, mut s) = (0.0, 0.0);
-    let basis_x = if up.x.abs() < 0.9 { Vec3::X } else { Vec3::Y };
-    let e1 = (basis_x - up * basis_x.dot(up)).normalize();
-    let e2 = up.cross(e1);
-    for (t, w) in good.iter().zip(&weights) {
-        let fwd = t.pelvis_in_object.rotation * Vec3::X;
-        let a = fwd.dot(e2).atan2(fwd.dot(e1));
-        c += w * a.cos();
-        s += w * a.sin();
-    }
+    let sum: Vec3 = good
+        .iter()
+        .zip(&weights)
+        .map(|(t, w)| {
+            let fwd = t.pelvis_in_object.rotation * Vec3::X;
+            (fwd - up * fwd.dot(up)).normalize_or_zero() * *w
+        })
+        .sum();
     OrientationSitting {
         yaw,
         n_correct: good.len(),
         mean_score: good.iter().map(|t| t.sam.ss).sum::<f64>() / good.len() as f64,
         position: Some(position),
-        direction: Some(s.atan2(c)),
+        direction: Some(sum.normalize_or_zero()),
     }
 }
