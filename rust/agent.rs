@@ -619,6 +619,13 @@ impl Ragdoll {
     /// Per link, the active contact points (`dist <= CONTACT_EPS`) with collider `other`, and
     /// their mean world height.
     pub fn contact_counts(&self, world: &PhysicsWorld, other: ColliderHandle) -> LinkContacts {
+        self.contacts_within(world, other, CONTACT_EPS as f64)
+    }
+
+    /// Per link, the narrow phase's manifold points with collider `other` whose signed distance
+    /// is at most `max_dist` metres, and their mean world height (the midpoint of the two
+    /// witness points).
+    pub fn contacts_within(&self, world: &PhysicsWorld, other: ColliderHandle, max_dist: f64) -> LinkContacts {
         let mut out = LinkContacts::default();
         for (k, &(_, co)) in self.link_bodies.iter().enumerate() {
             let Some(pair) = world.narrow_phase.contact_pair(co, other) else { continue };
@@ -631,7 +638,7 @@ impl Ragdoll {
                 let p1 = m.subshape_pos1().map_or(*c1.position(), |s| *c1.position() * *s);
                 let p2 = m.subshape_pos2().map_or(*c2.position(), |s| *c2.position() * *s);
                 for pt in &m.points {
-                    if pt.dist <= CONTACT_EPS {
+                    if (pt.dist as f64) <= max_dist {
                         let w = 0.5 * (from_sim(p1 * pt.local_p1) + from_sim(p2 * pt.local_p2));
                         n += 1;
                         sum_z += w.z;

@@ -13,7 +13,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use rapier3d::math::Rotation;
 use rapier3d::prelude::*;
 
-use crate::agent::{AgentSpec, Configuration, LinkContact, LinkContacts, LinkName, LinkShape, Ragdoll};
+use crate::agent::{AgentSpec, Configuration, LinkContacts, LinkName, LinkShape, Ragdoll};
 use crate::error::{invalid_mesh, invalid_param, Result};
 use crate::math::{from_sim, mat_to_sim, to_sim};
 use crate::pose::Pose;
@@ -281,35 +281,7 @@ fn simulate(
         steps: *steps_done,
         joint_angles,
         link_poses: rag.link_poses(&world),
-        contacts: count_contacts(&world, &rag, collider, params.contact_distance),
+        contacts: rag.contacts_within(&world, collider, params.contact_distance),
         failed: false,
     })
-}
-
-/// Per link, the narrow phase's manifold points with collider `other` whose signed distance is at
-/// most `max_dist`, and their mean world height (the midpoint of the two witness points).
-pub fn count_contacts(world: &PhysicsWorld, rag: &Ragdoll, other: ColliderHandle, max_dist: f64) -> LinkContacts {
-    let mut out = LinkContacts::default();
-    for (k, &name) in LinkName::ALL.iter().enumerate() {
-        let co = rag.collider(name);
-        let Some(pair) = world.narrow_phase.contact_pair(co, other) else { continue };
-        let (Some(c1), Some(c2)) = (world.colliders.get(pair.collider1), world.colliders.get(pair.collider2)) else {
-            continue;
-        };
-        let mut n = 0usize;
-        let mut sum_z = 0.0f64;
-        for m in pair.manifolds() {
-            let p1 = m.subshape_pos1().map_or(*c1.position(), |s| *c1.position() * *s);
-            let p2 = m.subshape_pos2().map_or(*c2.position(), |s| *c2.position() * *s);
-            for pt in &m.points {
-                if (pt.dist as f64) <= max_dist {
-                    let w = 0.5 * (from_sim(p1 * pt.local_p1) + from_sim(p2 * pt.local_p2));
-                    n += 1;
-                    sum_z += w.z;
-                }
-            }
-        }
-        out.links[k] = LinkContact { count: n, mean_height: if n > 0 { sum_z / n as f64 } else { 0.0 } };
-    }
-    out
 }

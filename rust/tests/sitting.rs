@@ -1,6 +1,9 @@
 //! Tests of sitting drops (`chairprep_engine::sitting`) and the sitting affordance model
 //! (`chairprep_engine::sam`).
 
+mod common;
+
+use common::add_box;
 use std::f64::consts::PI;
 use std::time::Instant;
 
@@ -204,23 +207,6 @@ fn correct_flips_when_one_criterion_is_violated() {
 }
 
 // ---------------------------------------------------------------- physics
-
-/// Appends a closed, outward-oriented axis-aligned box.
-fn add_box(m: &mut TriMeshData, lo: [f64; 3], hi: [f64; 3]) {
-    let b = m.vertices.len() as u32;
-    for i in 0..8 {
-        m.vertices.push(Vec3::new(
-            if i & 1 == 0 { lo[0] } else { hi[0] },
-            if i & 2 == 0 { lo[1] } else { hi[1] },
-            if i & 4 == 0 { lo[2] } else { hi[2] },
-        ));
-    }
-    let quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
-    for q in quads {
-        m.faces.push([b + q[0], b + q[1], b + q[2]]);
-        m.faces.push([b + q[0], b + q[2], b + q[3]]);
-    }
-}
 
 /// A child-size chair: a solid 0.3 × 0.3 m seat block, top at 0.28 m, and a 0.03 m thick back
 /// 0.3 m tall at −x. Its open (front) side faces +x.
