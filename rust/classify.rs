@@ -18,7 +18,7 @@ use crate::error::{invalid_param, EngineError, Result};
 use crate::math::{Mat3, Vec3};
 use crate::pose::{rot_z, Pose};
 use crate::sam::{evaluate, SamParams, SamResult};
-use crate::shape::TriMeshData;
+use crate::shape::{bounds_of, TriMeshData};
 use crate::sitting::{sitting_drop, SittingDropParams};
 
 /// Parameters of sitting imagination.
@@ -192,11 +192,7 @@ pub fn imagine_sitting(object: &TriMeshData, stable_poses: &[Pose], params: &Sit
     let run_job = |&(s, g, yaw, offset): &(usize, Pose, f64, f64)| -> Result<SittingTrial> {
         // Turn the resting object about the vertical and centre its footprint at the origin.
         let turned = Pose::new(rot_z(yaw), Vec3::ZERO).compose(&g);
-        let world_pts: Vec<Vec3> = object.vertices.iter().map(|v| turned.transform_point(*v)).collect();
-        let (lo, hi) = world_pts.iter().fold(
-            (Vec3::splat(f64::INFINITY), Vec3::splat(f64::NEG_INFINITY)),
-            |(lo, hi), p| (lo.min(*p), hi.max(*p)),
-        );
+        let (lo, hi) = bounds_of(object.vertices.iter().map(|v| turned.transform_point(*v)));
         let centre = (lo + hi) * 0.5;
         let object_pose = Pose::new(turned.rotation, turned.translation - Vec3::new(centre.x, centre.y, 0.0));
         let pelvis = Pose::new(Mat3::IDENTITY, Vec3::new(offset, 0.0, hi.z + params.drop_height));

@@ -39,11 +39,15 @@ impl TriMeshData {
 
     /// Axis-aligned bounds `(min, max)` of the vertices.
     pub fn bounds(&self) -> (Vec3, Vec3) {
-        self.vertices.iter().fold(
-            (Vec3::splat(f64::INFINITY), Vec3::splat(f64::NEG_INFINITY)),
-            |(lo, hi), v| (lo.min(*v), hi.max(*v)),
-        )
+        bounds_of(self.vertices.iter().copied())
     }
+}
+
+/// Axis-aligned bounds `(min, max)` of a set of points (infinite for an empty set).
+pub fn bounds_of(points: impl IntoIterator<Item = Vec3>) -> (Vec3, Vec3) {
+    points
+        .into_iter()
+        .fold((Vec3::splat(f64::INFINITY), Vec3::splat(f64::NEG_INFINITY)), |(lo, hi), v| (lo.min(v), hi.max(v)))
 }
 
 /// Mass, centre of mass and inertia (about the centre of mass) of a rigid body, in its own frame.

@@ -135,16 +135,15 @@ def convex_pieces(
     """
     if method not in ("auto", "vhacd", "coacd", "convex_hull"):
         raise InputError(f"unknown decomposition method {method!r}; use 'auto', 'vhacd', 'coacd' or 'convex_hull'")
+    import trimesh
+
     vertices = np.ascontiguousarray(vertices, dtype=np.float64)
     faces = np.ascontiguousarray(faces, dtype=np.int64)
+    tm = trimesh.Trimesh(vertices, faces, process=False)
     if is_convex is None:
-        import trimesh
-
-        is_convex = bool(trimesh.Trimesh(vertices, faces, process=False).is_convex)
+        is_convex = bool(tm.is_convex)
     if method == "convex_hull" or (method == "auto" and is_convex):
-        import trimesh
-
-        hull = trimesh.Trimesh(vertices, faces, process=False).convex_hull
+        hull = tm.convex_hull
         piece = (np.asarray(hull.vertices, np.float64), np.asarray(hull.faces, np.int64))
         return ConvexPieces((piece,), "convex_hull")
     if method == "auto":
