@@ -225,7 +225,10 @@ impl AgentSpec {
         let u = urdf_to_world;
         let ball = |r: f64| LinkShape::Ball { radius: r };
         // URDF capsule `length` is the cylinder length between the cap centres.
-        let capsule = |len: f64, r: f64| LinkShape::Capsule { half_length: len / 2.0, radius: r };
+        let capsule = |len: f64, r: f64| LinkShape::Capsule {
+            half_length: len / 2.0,
+            radius: r,
+        };
         let link = |name, shape, c: [f64; 3], mass, i: f64, friction| LinkSpec {
             name,
             shape,
@@ -238,18 +241,68 @@ impl AgentSpec {
             link(Pelvis, ball(0.36), [0.0, 0.28, 0.0], 18.0, 0.3, 1.0),
             link(Chest, ball(0.44), [0.0, 0.48, 0.0], 18.0, 0.3, 0.3),
             link(Head, ball(0.41), [0.0, 0.70, 0.0], 2.0, 0.1, 0.3),
-            link(LeftUpperArm, capsule(0.72, 0.18), [0.0, -0.56, 0.0], 3.0, 0.2, 1.0),
-            link(RightUpperArm, capsule(0.72, 0.18), [0.0, -0.56, 0.0], 3.0, 0.2, 1.0),
-            link(RightThigh, capsule(1.2, 0.22), [0.0, -0.84, 0.0], 7.0, 0.16, 1.0),
-            link(RightShank, capsule(1.24, 0.2), [0.0, -0.8, 0.0], 3.0, 0.1, 1.0),
-            link(LeftThigh, capsule(1.2, 0.22), [0.0, -0.84, 0.0], 7.0, 0.16, 1.0),
-            link(LeftShank, capsule(1.24, 0.2), [0.0, -0.8, 0.0], 3.0, 0.1, 1.0),
+            link(
+                LeftUpperArm,
+                capsule(0.72, 0.18),
+                [0.0, -0.56, 0.0],
+                3.0,
+                0.2,
+                1.0,
+            ),
+            link(
+                RightUpperArm,
+                capsule(0.72, 0.18),
+                [0.0, -0.56, 0.0],
+                3.0,
+                0.2,
+                1.0,
+            ),
+            link(
+                RightThigh,
+                capsule(1.2, 0.22),
+                [0.0, -0.84, 0.0],
+                7.0,
+                0.16,
+                1.0,
+            ),
+            link(
+                RightShank,
+                capsule(1.24, 0.2),
+                [0.0, -0.8, 0.0],
+                3.0,
+                0.1,
+                1.0,
+            ),
+            link(
+                LeftThigh,
+                capsule(1.2, 0.22),
+                [0.0, -0.84, 0.0],
+                7.0,
+                0.16,
+                1.0,
+            ),
+            link(
+                LeftShank,
+                capsule(1.24, 0.2),
+                [0.0, -0.8, 0.0],
+                3.0,
+                0.1,
+                1.0,
+            ),
         ];
         const X: [f64; 3] = [1.0, 0.0, 0.0];
         const Y: [f64; 3] = [0.0, 1.0, 0.0];
         const Z: [f64; 3] = [0.0, 0.0, 1.0];
         #[allow(clippy::too_many_arguments)]
-        let joint = |name, parent, child, anchor: [f64; 3], axis: [f64; 3], lower, upper, damping, friction| JointSpec {
+        let joint = |name,
+                     parent,
+                     child,
+                     anchor: [f64; 3],
+                     axis: [f64; 3],
+                     lower,
+                     upper,
+                     damping,
+                     friction| JointSpec {
             name,
             parent,
             child,
@@ -268,25 +321,180 @@ impl AgentSpec {
         let l_hip = [0.0, 0.0, -0.339548];
         let knee = [0.0, -1.686184, 0.0];
         let joints = vec![
-            joint("chest_rotx", Pelvis, Chest, chest, X, -0.785, 0.785, 5.0, 1.0),
-            joint("chest_roty", Pelvis, Chest, chest, Y, -0.523, 0.523, 5.0, 1.0),
-            joint("chest_rotz", Pelvis, Chest, chest, Z, -0.785, 0.785, 5.0, 1.0),
+            joint(
+                "chest_rotx",
+                Pelvis,
+                Chest,
+                chest,
+                X,
+                -0.785,
+                0.785,
+                5.0,
+                1.0,
+            ),
+            joint(
+                "chest_roty",
+                Pelvis,
+                Chest,
+                chest,
+                Y,
+                -0.523,
+                0.523,
+                5.0,
+                1.0,
+            ),
+            joint(
+                "chest_rotz",
+                Pelvis,
+                Chest,
+                chest,
+                Z,
+                -0.785,
+                0.785,
+                5.0,
+                1.0,
+            ),
             joint("neck_rotx", Chest, Head, neck, X, -0.785, 0.785, 3.0, 1.0),
             joint("neck_rotz", Chest, Head, neck, Z, -0.523, 0.523, 3.0, 1.0),
-            joint("left_shoulder_rotz", Chest, LeftUpperArm, l_sh, Z, -0.785, 3.14, 2.0, 0.5),
-            joint("left_shoulder_roty", Chest, LeftUpperArm, l_sh, Y, -0.785, 0.785, 2.0, 0.5),
-            joint("left_shoulder_rotx", Chest, LeftUpperArm, l_sh, X, -1.57, 0.0, 2.0, 0.5),
-            joint("right_shoulder_rotz", Chest, RightUpperArm, r_sh, Z, -0.785, 3.14, 2.0, 0.5),
-            joint("right_shoulder_roty", Chest, RightUpperArm, r_sh, Y, -0.785, 0.785, 2.0, 0.5),
-            joint("right_shoulder_rotx", Chest, RightUpperArm, r_sh, X, 0.0, 1.57, 2.0, 0.5),
-            joint("right_hip_rotx", Pelvis, RightThigh, r_hip, X, -0.523, 0.785, 5.0, 0.5),
-            joint("right_hip_rotz", Pelvis, RightThigh, r_hip, Z, -1.0, 2.09, 8.0, 0.5),
-            joint("right_knee", RightThigh, RightShank, knee, Z, -2.09, 0.0, 3.0, 1.0),
-            joint("left_hip_rotx", Pelvis, LeftThigh, l_hip, X, -0.785, 0.523, 5.0, 0.5),
-            joint("left_hip_rotz", Pelvis, LeftThigh, l_hip, Z, -1.0, 2.09, 8.0, 0.5),
-            joint("left_knee", LeftThigh, LeftShank, knee, Z, -2.09, 0.0, 3.0, 1.0),
+            joint(
+                "left_shoulder_rotz",
+                Chest,
+                LeftUpperArm,
+                l_sh,
+                Z,
+                -0.785,
+                3.14,
+                2.0,
+                0.5,
+            ),
+            joint(
+                "left_shoulder_roty",
+                Chest,
+                LeftUpperArm,
+                l_sh,
+                Y,
+                -0.785,
+                0.785,
+                2.0,
+                0.5,
+            ),
+            joint(
+                "left_shoulder_rotx",
+                Chest,
+                LeftUpperArm,
+                l_sh,
+                X,
+                -1.57,
+                0.0,
+                2.0,
+                0.5,
+            ),
+            joint(
+                "right_shoulder_rotz",
+                Chest,
+                RightUpperArm,
+                r_sh,
+                Z,
+                -0.785,
+                3.14,
+                2.0,
+                0.5,
+            ),
+            joint(
+                "right_shoulder_roty",
+                Chest,
+                RightUpperArm,
+                r_sh,
+                Y,
+                -0.785,
+                0.785,
+                2.0,
+                0.5,
+            ),
+            joint(
+                "right_shoulder_rotx",
+                Chest,
+                RightUpperArm,
+                r_sh,
+                X,
+                0.0,
+                1.57,
+                2.0,
+                0.5,
+            ),
+            joint(
+                "right_hip_rotx",
+                Pelvis,
+                RightThigh,
+                r_hip,
+                X,
+                -0.523,
+                0.785,
+                5.0,
+                0.5,
+            ),
+            joint(
+                "right_hip_rotz",
+                Pelvis,
+                RightThigh,
+                r_hip,
+                Z,
+                -1.0,
+                2.09,
+                8.0,
+                0.5,
+            ),
+            joint(
+                "right_knee",
+                RightThigh,
+                RightShank,
+                knee,
+                Z,
+                -2.09,
+                0.0,
+                3.0,
+                1.0,
+            ),
+            joint(
+                "left_hip_rotx",
+                Pelvis,
+                LeftThigh,
+                l_hip,
+                X,
+                -0.785,
+                0.523,
+                5.0,
+                0.5,
+            ),
+            joint(
+                "left_hip_rotz",
+                Pelvis,
+                LeftThigh,
+                l_hip,
+                Z,
+                -1.0,
+                2.09,
+                8.0,
+                0.5,
+            ),
+            joint(
+                "left_knee",
+                LeftThigh,
+                LeftShank,
+                knee,
+                Z,
+                -2.09,
+                0.0,
+                3.0,
+                1.0,
+            ),
         ];
-        AgentSpec { links, joints, scale: 1.0, chest_hold: 3.0 }
+        AgentSpec {
+            links,
+            joints,
+            scale: 1.0,
+            chest_hold: 3.0,
+        }
     }
 
     /// This spec scaled by `s`: lengths × s, masses × s³, inertias × s⁵, damping × s^4.5, joint
@@ -298,9 +506,13 @@ impl AgentSpec {
             .map(|l| LinkSpec {
                 shape: match l.shape {
                     LinkShape::Ball { radius } => LinkShape::Ball { radius: radius * s },
-                    LinkShape::Capsule { half_length, radius } => {
-                        LinkShape::Capsule { half_length: half_length * s, radius: radius * s }
-                    }
+                    LinkShape::Capsule {
+                        half_length,
+                        radius,
+                    } => LinkShape::Capsule {
+                        half_length: half_length * s,
+                        radius: radius * s,
+                    },
                 },
                 center: l.center * s,
                 mass: l.mass * s.powi(3),
@@ -318,7 +530,12 @@ impl AgentSpec {
                 ..*j
             })
             .collect();
-        AgentSpec { links, joints, scale: self.scale * s, chest_hold: self.chest_hold }
+        AgentSpec {
+            links,
+            joints,
+            scale: self.scale * s,
+            chest_hold: self.chest_hold,
+        }
     }
 
     /// Total mass of the links, kg.
@@ -353,7 +570,10 @@ impl AgentSpec {
             }
             poses[j0.child.index()] = Some(parent.compose(&Pose::new(rot, j0.anchor)));
         }
-        LinkName::ALL.iter().map(|&n| (n, poses[n.index()].unwrap())).collect()
+        LinkName::ALL
+            .iter()
+            .map(|&n| (n, poses[n.index()].unwrap()))
+            .collect()
     }
 }
 
@@ -368,7 +588,9 @@ pub struct Configuration {
 
 impl Configuration {
     /// All joints at zero: standing upright, arms down.
-    pub const ZERO: Configuration = Configuration { angles: [0.0; N_JOINTS] };
+    pub const ZERO: Configuration = Configuration {
+        angles: [0.0; N_JOINTS],
+    };
 
     /// The angle of the named joint.
     pub fn get(&self, name: &str) -> Option<f64> {
@@ -459,7 +681,10 @@ pub struct Ragdoll {
 }
 
 fn sim_pose(p: &Pose) -> rapier3d::math::Pose {
-    rapier3d::math::Pose::from_parts(to_sim(p.translation), Rotation::from_mat3(&mat_to_sim(p.rotation)).normalize())
+    rapier3d::math::Pose::from_parts(
+        to_sim(p.translation),
+        Rotation::from_mat3(&mat_to_sim(p.rotation)).normalize(),
+    )
 }
 
 fn from_sim_pose(p: &rapier3d::math::Pose) -> Pose {
@@ -472,7 +697,12 @@ impl Ragdoll {
     /// joints at `q` (clamped into their limits), at rest. It does not touch the world's
     /// gravity or integration parameters: rapier's default gravity points along −y, so a z-up
     /// caller sets `world.gravity = (0, 0, −9.81)` itself.
-    pub fn build(world: &mut PhysicsWorld, spec: &AgentSpec, pelvis: &Pose, q: &Configuration) -> Ragdoll {
+    pub fn build(
+        world: &mut PhysicsWorld,
+        spec: &AgentSpec,
+        pelvis: &Pose,
+        q: &Configuration,
+    ) -> Ragdoll {
         let mut q = *q;
         for (a, j) in q.angles.iter_mut().zip(&spec.joints) {
             *a = a.clamp(j.lower, j.upper);
@@ -480,15 +710,26 @@ impl Ragdoll {
         let poses = spec.forward_kinematics(pelvis, &q);
         let mut link_bodies = Vec::with_capacity(N_LINKS);
         for (l, (_, pose)) in spec.links.iter().zip(&poses) {
-            let body = world.insert_body(RigidBodyBuilder::dynamic().pose(sim_pose(pose)).can_sleep(false));
+            let body = world.insert_body(
+                RigidBodyBuilder::dynamic()
+                    .pose(sim_pose(pose))
+                    .can_sleep(false),
+            );
             let shape = match l.shape {
                 LinkShape::Ball { radius } => ColliderBuilder::ball(radius as f32),
-                LinkShape::Capsule { half_length, radius } => ColliderBuilder::capsule_z(half_length as f32, radius as f32),
+                LinkShape::Capsule {
+                    half_length,
+                    radius,
+                } => ColliderBuilder::capsule_z(half_length as f32, radius as f32),
             };
             let collider = world.insert_collider(
                 shape
                     .translation(to_sim(l.center))
-                    .mass_properties(MassProperties::new(Vector::ZERO, l.mass as f32, to_sim(l.inertia)))
+                    .mass_properties(MassProperties::new(
+                        Vector::ZERO,
+                        l.mass as f32,
+                        to_sim(l.inertia),
+                    ))
                     .friction(l.friction as f32)
                     .restitution(0.0),
                 Some(body),
@@ -500,7 +741,9 @@ impl Ragdoll {
         let mut k = 0;
         while k < spec.joints.len() {
             let j0 = spec.joints[k];
-            let end = (k..spec.joints.len()).find(|&i| spec.joints[i].child != j0.child).unwrap_or(spec.joints.len());
+            let end = (k..spec.joints.len())
+                .find(|&i| spec.joints[i].child != j0.child)
+                .unwrap_or(spec.joints.len());
             let child = spec.link(j0.child);
             let parent_pose = poses[j0.parent.index()].1;
             let mut prev = link_bodies[j0.parent.index()].0;
@@ -518,7 +761,11 @@ impl Ragdoll {
                         RigidBodyBuilder::dynamic()
                             .pose(sim_pose(&pose))
                             .can_sleep(false)
-                            .additional_mass_properties(MassProperties::new(Vector::ZERO, m as f32, to_sim(inertia))),
+                            .additional_mass_properties(MassProperties::new(
+                                Vector::ZERO,
+                                m as f32,
+                                to_sim(inertia),
+                            )),
                     )
                 };
                 let anchor1 = if i == k { j0.anchor } else { Vec3::ZERO };
@@ -533,7 +780,8 @@ impl Ragdoll {
                     // damped.
                     let lever = child.center.length().max(1e-6);
                     let k = spec.chest_hold * 9.81 / lever;
-                    joint = joint.motor_position(q.angles[i] as f32, k as f32, (2.0 * k.sqrt()) as f32);
+                    joint =
+                        joint.motor_position(q.angles[i] as f32, k as f32, (2.0 * k.sqrt()) as f32);
                 }
                 world
                     .insert_multibody_joint(prev, body, joint)
@@ -547,9 +795,15 @@ impl Ragdoll {
         // Joint coordinates, damping, friction; then place every body by the multibody's own
         // forward kinematics.
         let root = link_bodies[0].0;
-        let mb_index = world.multibody_joints.rigid_body_link(root).expect("pelvis is in the multibody").multibody;
-        let link_ids: Vec<usize> =
-            joint_bodies.iter().map(|b| world.multibody_joints.rigid_body_link(*b).unwrap().id).collect();
+        let mb_index = world
+            .multibody_joints
+            .rigid_body_link(root)
+            .expect("pelvis is in the multibody")
+            .multibody;
+        let link_ids: Vec<usize> = joint_bodies
+            .iter()
+            .map(|b| world.multibody_joints.rigid_body_link(*b).unwrap().id)
+            .collect();
         let mb = world.multibody_joints.get_multibody_mut(mb_index).unwrap();
         mb.set_self_contacts_enabled(false);
         // The free root gets rapier's default angular damping of 0.1: drop it (the pelvis is
@@ -568,7 +822,11 @@ impl Ragdoll {
         mb.forward_kinematics(&world.bodies, true);
         mb.update_rigid_bodies(&mut world.bodies, true);
 
-        Ragdoll { spec: spec.clone(), link_bodies, joint_bodies }
+        Ragdoll {
+            spec: spec.clone(),
+            link_bodies,
+            joint_bodies,
+        }
     }
 
     /// The spec the ragdoll was built from.
@@ -590,7 +848,10 @@ impl Ragdoll {
     pub fn joint_angles(&self, world: &PhysicsWorld) -> Configuration {
         let mut c = Configuration::ZERO;
         for (i, b) in self.joint_bodies.iter().enumerate() {
-            let id = world.multibody_joints.rigid_body_link(*b).expect("joint body in the multibody");
+            let id = world
+                .multibody_joints
+                .rigid_body_link(*b)
+                .expect("joint body in the multibody");
             let mb = world.multibody_joints.get_multibody(id.multibody).unwrap();
             // A revolute joint's free DoF is the joint frame's AngX: coordinate 3.
             c.angles[i] = mb.link(id.id).unwrap().joint().coords()[3] as f64;
@@ -625,18 +886,32 @@ impl Ragdoll {
     /// Per link, the narrow phase's manifold points with collider `other` whose signed distance
     /// is at most `max_dist` metres, and their mean world height (the midpoint of the two
     /// witness points).
-    pub fn contacts_within(&self, world: &PhysicsWorld, other: ColliderHandle, max_dist: f64) -> LinkContacts {
+    pub fn contacts_within(
+        &self,
+        world: &PhysicsWorld,
+        other: ColliderHandle,
+        max_dist: f64,
+    ) -> LinkContacts {
         let mut out = LinkContacts::default();
         for (k, &(_, co)) in self.link_bodies.iter().enumerate() {
-            let Some(pair) = world.narrow_phase.contact_pair(co, other) else { continue };
-            let (Some(c1), Some(c2)) = (world.colliders.get(pair.collider1), world.colliders.get(pair.collider2)) else {
+            let Some(pair) = world.narrow_phase.contact_pair(co, other) else {
+                continue;
+            };
+            let (Some(c1), Some(c2)) = (
+                world.colliders.get(pair.collider1),
+                world.colliders.get(pair.collider2),
+            ) else {
                 continue;
             };
             let mut n = 0usize;
             let mut sum_z = 0.0f64;
             for m in pair.manifolds() {
-                let p1 = m.subshape_pos1().map_or(*c1.position(), |s| *c1.position() * *s);
-                let p2 = m.subshape_pos2().map_or(*c2.position(), |s| *c2.position() * *s);
+                let p1 = m
+                    .subshape_pos1()
+                    .map_or(*c1.position(), |s| *c1.position() * *s);
+                let p2 = m
+                    .subshape_pos2()
+                    .map_or(*c2.position(), |s| *c2.position() * *s);
                 for pt in &m.points {
                     if (pt.dist as f64) <= max_dist {
                         let w = 0.5 * (from_sim(p1 * pt.local_p1) + from_sim(p2 * pt.local_p2));
@@ -645,7 +920,10 @@ impl Ragdoll {
                     }
                 }
             }
-            out.links[k] = LinkContact { count: n, mean_height: if n > 0 { sum_z / n as f64 } else { 0.0 } };
+            out.links[k] = LinkContact {
+                count: n,
+                mean_height: if n > 0 { sum_z / n as f64 } else { 0.0 },
+            };
         }
         out
     }
@@ -658,7 +936,12 @@ mod tests {
     #[test]
     fn urdf_conversion_is_the_plus_90_degree_x_rotation() {
         let c = crate::pose::rot_x(std::f64::consts::FRAC_PI_2);
-        for v in [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.3, -0.2, 0.7]] {
+        for v in [
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 1.0],
+            [0.3, -0.2, 0.7],
+        ] {
             let a = urdf_to_world(v);
             let b = c * Vec3::from_array(v);
             assert!((a - b).length() < 1e-12);
@@ -666,7 +949,11 @@ mod tests {
         // URDF y (up) becomes world z; the right hip (URDF +z) is on the body's right, world −y.
         assert_eq!(urdf_to_world([0.0, 1.0, 0.0]), Vec3::Z);
         let spec = AgentSpec::reference();
-        let rh = spec.joints.iter().find(|j| j.name == "right_hip_rotx").unwrap();
+        let rh = spec
+            .joints
+            .iter()
+            .find(|j| j.name == "right_hip_rotx")
+            .unwrap();
         assert!(rh.anchor.y < 0.0);
     }
 
@@ -690,7 +977,11 @@ mod tests {
         for w in spec.joints.windows(2) {
             if w[0].child != w[1].child {
                 placed.push(w[0].child);
-                assert!(placed.contains(&w[1].parent), "{} before its parent", w[1].name);
+                assert!(
+                    placed.contains(&w[1].parent),
+                    "{} before its parent",
+                    w[1].name
+                );
                 assert!(!placed.contains(&w[1].child));
             } else {
                 assert_eq!((w[0].parent, w[0].anchor), (w[1].parent, w[1].anchor));

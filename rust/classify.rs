@@ -11,15 +11,17 @@
 //! All drops are independent worlds, run in parallel with rayon; the result does not depend on
 //! the number of threads.
 
+use std::sync::atomic::{AtomicUsize, Ordering};
+
 use rayon::prelude::*;
 
-use crate::agent::{scale_for_object, AgentSpec, LinkName, REFERENCE_HEIGHT};
+use crate::agent::{scale_for_object, AgentSpec, LinkName, LinkShape, REFERENCE_HEIGHT};
 use crate::error::{invalid_param, EngineError, Result};
 use crate::math::{Mat3, Vec3};
 use crate::pose::{rot_z, Pose};
 use crate::sam::{evaluate, SamParams, SamResult};
-use crate::shape::{bounds_of, TriMeshData};
-use crate::sitting::{sitting_drop, SittingDropParams};
+use crate::shape::bounds_of;
+use crate::sitting::{drop_onto, FixedObject, SittingDropParams};
 
 /// Parameters of sitting imagination.
 #[derive(Clone, Debug, PartialEq)]
@@ -71,20 +73,34 @@ impl SittingImaginationParams {
     /// Checks the ranges.
     pub fn validate(&self) -> Result<()> {
         if !(1..=64).contains(&self.n_yaw) {
-            return Err(invalid_param(format!("n_yaw must be in [1, 64], got {}", self.n_yaw)));
+            return Err(invalid_param(format!(
+                "n_yaw must be in [1, 64], got {}",
+                self.n_yaw
+            )));
         }
         if !(1..=32).contains(&self.n_positions) {
-            return Err(invalid_param(format!("n_positions must be in [1, 32], got {}", self.n_positions)));
+            return Err(invalid_param(format!(
+                "n_positions must be in [1, 32], got {}",
+                self.n_positions
+            )));
         }
         if !(self.position_step >= 0.0 && self.position_step <= 1.0) {
-            return Err(invalid_param(format!("position_step must be in [0, 1], got {}", self.position_step)));
+            return Err(invalid_param(format!(
+                "position_step must be in [0, 1], got {}",
+                self.position_step
+            )));
         }
         if !(self.drop_height > 0.0 && self.drop_height <= 5.0) {
-            return Err(invalid_param(format!("drop_height must be in (0, 5] m, got {}", self.drop_height)));
+            return Err(invalid_param(format!(
+                "drop_height must be in (0, 5] m, got {}",
+                self.drop_height
+            )));
         }
         if let Some(s) = self.agent_scale {
             if !(s.is_finite() && s > 0.01 && s < 2.0) {
-                return Err(invalid_param(format!("agent_scale must be in (0.01, 2), got {s}")));
+                return Err(invalid_param(format!(
+                    "agent_scale must be in (0.01, 2), got {s}"
+                )));
             }
         }
         self.drop.validate()
@@ -96,6 +112,10 @@ impl SittingImaginationParams {
 pub struct SittingTrial {
     /// Index of the stable pose.
     pub stable_pose: usize,
+    /// Index of the yaw orientation, `yaw = 2π·orientation / n_yaw`.
+    pub orientation: usize,
+    /// Index of the drop position along +x.
+    pub position: usize,
     /// Object yaw about the vertical, radians.
     pub yaw: f64,
     /// Offset of the drop along world +x from the object's centre, metres.
@@ -104,6 +124,17 @@ pub struct SittingTrial {
     pub sam: SamResult,
     /// Pelvis pose at the end, in the frame of the object (its mesh frame).
     pub pelvis_in_object: Pose,
+    /// Final joint angles C_res.
+    pub joint_angles: crate::agent::Configuration,
+    /// World pose of the object during the drop (the stable pose turned by `yaw`, footprint
+    /// centred on the origin).
+    pub object_pose: Pose,
+    /// Physics steps simulated.
+    pub steps: u32,
+    /// Final collision geometry of every link, in the object frame, [`LinkName::ALL`] order:
+    /// the two end points of the capsule's axis (equal for a sphere) and the radius, metres.
+    /// Empty for a failed drop. For inspection and figures.
+    pub link_segments: Vec<(Vec3, Vec3, f64)>,
 }
 
 /// Correct sittings of one orientation.
@@ -151,55 +182,110 @@ pub struct SittingImagination {
     pub trials: Vec<SittingTrial>,
 }
 
-fn middle_extent(mesh: &TriMeshData) -> f64 {
-    let (lo, hi) = mesh.bounds();
+fn middle_extent(points: &[Vec3]) -> f64 {
+    let (lo, hi) = bounds_of(points.iter().copied());
     let mut e = [hi.x - lo.x, hi.y - lo.y, hi.z - lo.z];
     e.sort_by(f64::total_cmp);
     e[1]
 }
 
-fn smallest_extent(mesh: &TriMeshData) -> f64 {
-    let (lo, hi) = mesh.bounds();
+fn smallest_extent(points: &[Vec3]) -> f64 {
+    let (lo, hi) = bounds_of(points.iter().copied());
     (hi - lo).min_element()
 }
 
 /// Imagines sitting on `object` (mesh in its own frame, ideally the OBB-canonical frame) in each
 /// of its `stable_poses` (resting poses of that frame on the plane z = 0).
-pub fn imagine_sitting(object: &TriMeshData, stable_poses: &[Pose], params: &SittingImaginationParams) -> Result<SittingImagination> {
+pub fn imagine_sitting(
+    object: &FixedObject,
+    stable_poses: &[Pose],
+    params: &SittingImaginationParams,
+) -> Result<SittingImagination> {
+    imagine_sitting_with_progress(object, stable_poses, params, &AtomicUsize::new(0))
+}
+
+/// [`imagine_sitting`], counting finished drops in `done` as they finish (for a progress
+/// display on another thread). The number of drops is
+/// `stable_poses.len() · n_yaw · n_positions`.
+pub fn imagine_sitting_with_progress(
+    object: &FixedObject,
+    stable_poses: &[Pose],
+    params: &SittingImaginationParams,
+    done: &AtomicUsize,
+) -> Result<SittingImagination> {
     params.validate()?;
-    object.validate("object")?;
     if stable_poses.is_empty() {
         return Err(invalid_param("at least one stable pose is needed"));
     }
-    if stable_poses.iter().any(|g| !(g.translation.is_finite() && g.rotation.is_finite())) {
+    if stable_poses
+        .iter()
+        .any(|g| !(g.translation.is_finite() && g.rotation.is_finite()))
+    {
         return Err(invalid_param("a stable pose is not finite"));
     }
-    let scale = params.agent_scale.unwrap_or_else(|| scale_for_object(middle_extent(object)));
+    let scale = params
+        .agent_scale
+        .unwrap_or_else(|| scale_for_object(middle_extent(object.points())));
     let spec = AgentSpec::reference().scaled(scale);
     let agent_height = REFERENCE_HEIGHT * scale;
-    let step = params.position_step * smallest_extent(object);
+    let step = params.position_step * smallest_extent(object.points());
 
     // Every (stable pose, yaw, position) triple; each becomes one independent world.
     let mut jobs = Vec::new();
-    for (s, g) in stable_poses.iter().enumerate() {
+    for s in 0..stable_poses.len() {
         for k in 0..params.n_yaw {
-            let yaw = std::f64::consts::TAU * k as f64 / params.n_yaw as f64;
             for j in 0..params.n_positions {
-                jobs.push((s, *g, yaw, j as f64 * step));
+                jobs.push((s, k, j));
             }
         }
     }
-    let run_job = |&(s, g, yaw, offset): &(usize, Pose, f64, f64)| -> Result<SittingTrial> {
+    let run_job = |&(s, k, j): &(usize, usize, usize)| -> Result<SittingTrial> {
+        let yaw = orientation_yaw(k, params.n_yaw);
+        let offset = j as f64 * step;
         // Turn the resting object about the vertical and centre its footprint at the origin.
-        let turned = Pose::new(rot_z(yaw), Vec3::ZERO).compose(&g);
-        let (lo, hi) = bounds_of(object.vertices.iter().map(|v| turned.transform_point(*v)));
+        let turned = Pose::new(rot_z(yaw), Vec3::ZERO).compose(&stable_poses[s]);
+        let (lo, hi) = bounds_of(object.points().iter().map(|v| turned.transform_point(*v)));
         let centre = (lo + hi) * 0.5;
-        let object_pose = Pose::new(turned.rotation, turned.translation - Vec3::new(centre.x, centre.y, 0.0));
-        let pelvis = Pose::new(Mat3::IDENTITY, Vec3::new(offset, 0.0, hi.z + params.drop_height));
-        let outcome = sitting_drop(object, &object_pose, &spec, &pelvis, &params.drop)?;
+        let object_pose = Pose::new(
+            turned.rotation,
+            turned.translation - Vec3::new(centre.x, centre.y, 0.0),
+        );
+        let pelvis = Pose::new(
+            Mat3::IDENTITY,
+            Vec3::new(offset, 0.0, hi.z + params.drop_height),
+        );
+        let outcome = drop_onto(&object.placed(&object_pose)?, &spec, &pelvis, &params.drop)?;
         let sam = evaluate(&outcome, agent_height, &params.sam);
         let pelvis_world = outcome.link_pose(LinkName::Pelvis).unwrap_or(pelvis);
-        Ok(SittingTrial { stable_pose: s, yaw, offset, sam, pelvis_in_object: object_pose.inverse().compose(&pelvis_world) })
+        let to_object = object_pose.inverse();
+        let link_segments = outcome
+            .link_poses
+            .iter()
+            .map(|(name, pose)| {
+                let l = spec.link(*name);
+                let half = match l.shape {
+                    LinkShape::Ball { .. } => 0.0,
+                    LinkShape::Capsule { half_length, .. } => half_length,
+                };
+                let (a, b) = (l.center - Vec3::Z * half, l.center + Vec3::Z * half);
+                let p = to_object.compose(pose);
+                (p.transform_point(a), p.transform_point(b), l.shape.radius())
+            })
+            .collect();
+        done.fetch_add(1, Ordering::Relaxed);
+        Ok(SittingTrial {
+            link_segments,
+            stable_pose: s,
+            orientation: k,
+            position: j,
+            yaw,
+            offset,
+            sam,
+            pelvis_in_object: object_pose.inverse().compose(&pelvis_world),
+            joint_angles: outcome.joint_angles,
+            object_pose,
+            steps: outcome.steps,
+        })
     };
     let run = || jobs.par_iter().map(run_job).collect::<Result<Vec<_>>>();
     let trials = if params.threads == 0 {
@@ -211,38 +297,83 @@ pub fn imagine_sitting(object: &TriMeshData, stable_poses: &[Pose], params: &Sit
             .map_err(|e| EngineError::Simulation(format!("cannot start worker threads: {e}")))?
             .install(run)?
     };
+    Ok(summarise(
+        trials,
+        stable_poses,
+        params.n_yaw,
+        params.n_min,
+        scale,
+    ))
+}
 
+/// The yaw of orientation `k` of `n`, radians.
+pub fn orientation_yaw(k: usize, n: usize) -> f64 {
+    std::f64::consts::TAU * k as f64 / n as f64
+}
+
+/// Counts the correct sittings of `trials` per orientation and stable pose and derives the
+/// functional pose, the chair verdict and the sitting poses. Separate from the drops so that
+/// the verdict can be recomputed with other thresholds ([`crate::sam::SamResult::rejudge`])
+/// without simulating again.
+pub fn summarise(
+    trials: Vec<SittingTrial>,
+    stable_poses: &[Pose],
+    n_yaw: usize,
+    n_min: usize,
+    agent_scale: f64,
+) -> SittingImagination {
     let mut poses = Vec::with_capacity(stable_poses.len());
     for (s, g) in stable_poses.iter().enumerate() {
-        let mut orientations = Vec::with_capacity(params.n_yaw);
-        for k in 0..params.n_yaw {
-            let yaw = std::f64::consts::TAU * k as f64 / params.n_yaw as f64;
+        let mut orientations = Vec::with_capacity(n_yaw);
+        for k in 0..n_yaw {
             let good: Vec<&SittingTrial> = trials
                 .iter()
-                .filter(|t| t.stable_pose == s && (t.yaw - yaw).abs() < 1e-12 && t.sam.correct)
+                .filter(|t| t.stable_pose == s && t.orientation == k && t.sam.correct)
                 .collect();
-            orientations.push(summarise(yaw, &good, g));
+            orientations.push(summarise_orientation(orientation_yaw(k, n_yaw), &good, g));
         }
         let n_total = orientations.iter().map(|o| o.n_correct).sum();
         let n_max = orientations.iter().map(|o| o.n_correct).max().unwrap_or(0);
-        poses.push(PoseSitting { orientations, n_total, n_max });
+        poses.push(PoseSitting {
+            orientations,
+            n_total,
+            n_max,
+        });
     }
     let functional = (0..poses.len())
         .filter(|&i| poses[i].n_total > 0)
         // Largest N_s; ties keep the earlier (more probable) stable pose.
         .max_by(|&a, &b| poses[a].n_total.cmp(&poses[b].n_total).then(b.cmp(&a)));
-    let is_chair = functional.is_some_and(|f| poses[f].n_max > params.n_min);
-    Ok(SittingImagination { poses, functional, is_chair, agent_scale: scale, agent_height, trials })
+    let is_chair = functional.is_some_and(|f| poses[f].n_max > n_min);
+    SittingImagination {
+        poses,
+        functional,
+        is_chair,
+        agent_scale,
+        agent_height: REFERENCE_HEIGHT * agent_scale,
+        trials,
+    }
 }
 
-fn summarise(yaw: f64, good: &[&SittingTrial], g: &Pose) -> OrientationSitting {
+fn summarise_orientation(yaw: f64, good: &[&SittingTrial], g: &Pose) -> OrientationSitting {
     if good.is_empty() {
-        return OrientationSitting { yaw, n_correct: 0, mean_score: 0.0, position: None, direction: None };
+        return OrientationSitting {
+            yaw,
+            n_correct: 0,
+            mean_score: 0.0,
+            position: None,
+            direction: None,
+        };
     }
     // SS can be huge when J·L is tiny; weights are SS, floored so every correct sitting counts.
     let weights: Vec<f64> = good.iter().map(|t| t.sam.ss.max(1e-9)).collect();
     let total: f64 = weights.iter().sum();
-    let position = good.iter().zip(&weights).map(|(t, w)| t.pelvis_in_object.translation * *w).sum::<Vec3>() / total;
+    let position = good
+        .iter()
+        .zip(&weights)
+        .map(|(t, w)| t.pelvis_in_object.translation * *w)
+        .sum::<Vec3>()
+        / total;
     // The circular mean of headings is the direction of the weighted sum of unit heading
     // vectors, taken in the plane normal to the stable pose's up (world z seen from the object).
     let up = g.rotation.transpose() * Vec3::Z;

@@ -12,6 +12,7 @@
 pub mod agent;
 pub mod classify;
 pub mod error;
+mod guard;
 pub mod pose;
 pub mod sam;
 pub mod settle;

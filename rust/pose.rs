@@ -21,11 +21,17 @@ pub struct Pose {
 
 impl Pose {
     /// The identity pose.
-    pub const IDENTITY: Pose = Pose { rotation: Mat3::IDENTITY, translation: Vec3::ZERO };
+    pub const IDENTITY: Pose = Pose {
+        rotation: Mat3::IDENTITY,
+        translation: Vec3::ZERO,
+    };
 
     /// A pose from a rotation and a translation.
     pub fn new(rotation: Mat3, translation: Vec3) -> Self {
-        Pose { rotation, translation }
+        Pose {
+            rotation,
+            translation,
+        }
     }
 
     /// `self ∘ other`: first `other`, then `self`.
@@ -39,7 +45,10 @@ impl Pose {
     /// The inverse transform (world → body).
     pub fn inverse(&self) -> Pose {
         let rt = self.rotation.transpose();
-        Pose { rotation: rt, translation: -(rt * self.translation) }
+        Pose {
+            rotation: rt,
+            translation: -(rt * self.translation),
+        }
     }
 
     /// Transforms a point of the body frame to the world.
@@ -129,7 +138,10 @@ pub struct Equivalence {
 impl Default for Equivalence {
     fn default() -> Self {
         // The paper's defaults; measured on the test shapes they separate every analytic coset.
-        Equivalence { max_angle: 0.05, max_height: 0.01 }
+        Equivalence {
+            max_angle: 0.05,
+            max_height: 0.01,
+        }
     }
 }
 
@@ -161,7 +173,12 @@ mod tests {
 
     #[test]
     fn zyx_angles_round_trip() {
-        for &(a, b, c) in &[(0.3, -0.7, 2.1), (-2.9, 1.2, -0.4), (1.0, 0.0, 0.0), (0.0, PI / 2.0, 0.5)] {
+        for &(a, b, c) in &[
+            (0.3, -0.7, 2.1),
+            (-2.9, 1.2, -0.4),
+            (1.0, 0.0, 0.0),
+            (0.0, PI / 2.0, 0.5),
+        ] {
             let r = rzyx(a, b, c);
             let (a2, b2, c2) = zyx_angles(&r);
             assert!(close(&rzyx(a2, b2, c2), &r, 1e-9), "{a} {b} {c}");

@@ -7,12 +7,18 @@ use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use crate::classify::{self, SittingImaginationParams};
 use crate::error::EngineError;
 use crate::math::{Mat3, Vec3};
+use crate::pose::Pose;
 use crate::pose::{self, mat_from_rows, mat_to_rows, Equivalence};
+use crate::sam::SamParams;
 use crate::settle::SettleParams;
 use crate::shape::{self, DecompositionParams, MassProps, RigidObject, TriMeshData};
+use crate::sitting::{FixedObject, SittingDropParams};
 use crate::stable::{self, StablePoseParams};
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 fn to_py_err(py: Python<'_>, e: EngineError) -> PyErr {
     let class = match e {
@@ -22,7 +28,10 @@ fn to_py_err(py: Python<'_>, e: EngineError) -> PyErr {
     };
     let msg = e.to_string();
     match py.import("chairprep.errors").and_then(|m| m.getattr(class)) {
-        Ok(cls) => cls.call1((msg,)).map(PyErr::from_value).unwrap_or_else(|err| err),
+        Ok(cls) => cls
+            .call1((msg,))
+            .map(PyErr::from_value)
+            .unwrap_or_else(|err| err),
         Err(_) => match e {
             EngineError::Simulation(_) => PyRuntimeError::new_err(msg),
             _ => PyValueError::new_err(msg),
@@ -33,23 +42,33 @@ fn to_py_err(py: Python<'_>, e: EngineError) -> PyErr {
 fn vec3s(name: &str, a: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<Vec3>> {
     let v = a.as_array();
     if v.ncols() != 3 {
-        return Err(PyValueError::new_err(format!("{name} must have shape (n, 3), got {:?}", v.shape())));
+        return Err(PyValueError::new_err(format!(
+            "{name} must have shape (n, 3), got {:?}",
+            v.shape()
+        )));
     }
-    Ok(v.rows().into_iter().map(|r| Vec3::new(r[0], r[1], r[2])).collect())
+    Ok(v.rows()
+        .into_iter()
+        .map(|r| Vec3::new(r[0], r[1], r[2]))
+        .collect())
 }
 
 fn faces(name: &str, a: &PyReadonlyArray2<'_, i64>) -> PyResult<Vec<[u32; 3]>> {
     let f = a.as_array();
     if f.ncols() != 3 {
-        return Err(PyValueError::new_err(format!("{name} must have shape (m, 3), got {:?}", f.shape())));
+        return Err(PyValueError::new_err(format!(
+            "{name} must have shape (m, 3), got {:?}",
+            f.shape()
+        )));
     }
     f.rows()
         .into_iter()
         .map(|r| {
             let mut t = [0u32; 3];
             for k in 0..3 {
-                t[k] = u32::try_from(r[k])
-                    .map_err(|_| PyValueError::new_err(format!("{name} holds an invalid index {}", r[k])))?;
+                t[k] = u32::try_from(r[k]).map_err(|_| {
+                    PyValueError::new_err(format!("{name} holds an invalid index {}", r[k]))
+                })?;
             }
             Ok(t)
         })
@@ -59,7 +78,10 @@ fn faces(name: &str, a: &PyReadonlyArray2<'_, i64>) -> PyResult<Vec<[u32; 3]>> {
 fn mat3(name: &str, a: &PyReadonlyArray2<'_, f64>) -> PyResult<Mat3> {
     let m = a.as_array();
     if m.shape() != [3, 3] {
-        return Err(PyValueError::new_err(format!("{name} must have shape (3, 3), got {:?}", m.shape())));
+        return Err(PyValueError::new_err(format!(
+            "{name} must have shape (3, 3), got {:?}",
+            m.shape()
+        )));
     }
     let mut rows = [[0.0; 3]; 3];
     for i in 0..3 {
@@ -70,8 +92,14 @@ fn mat3(name: &str, a: &PyReadonlyArray2<'_, f64>) -> PyResult<Mat3> {
     Ok(mat_from_rows(rows))
 }
 
-fn mesh_data(vertices: &PyReadonlyArray2<'_, f64>, faces_: &PyReadonlyArray2<'_, i64>) -> PyResult<TriMeshData> {
-    Ok(TriMeshData { vertices: vec3s("vertices", vertices)?, faces: faces("faces", faces_)? })
+fn mesh_data(
+    vertices: &PyReadonlyArray2<'_, f64>,
+    faces_: &PyReadonlyArray2<'_, i64>,
+) -> PyResult<TriMeshData> {
+    Ok(TriMeshData {
+        vertices: vec3s("vertices", vertices)?,
+        faces: faces("faces", faces_)?,
+    })
 }
 
 fn array_of_vec3<'py>(py: Python<'py>, v: &[Vec3]) -> Bound<'py, PyArray2<f64>> {
@@ -85,9 +113,32 @@ fn array_of_vec3<'py>(py: Python<'py>, v: &[Vec3]) -> Bound<'py, PyArray2<f64>> 
 }
 
 fn rotations<'py>(py: Python<'py>, rs: impl Iterator<Item = Mat3>) -> Bound<'py, PyArray3<f64>> {
-    let flat: Vec<f64> = rs.flat_map(|r| mat_to_rows(&r).into_iter().flatten()).collect();
+    let flat: Vec<f64> = rs
+        .flat_map(|r| mat_to_rows(&r).into_iter().flatten())
+        .collect();
     let n = flat.len() / 9;
-    numpy::ndarray::Array3::from_shape_vec((n, 3, 3), flat).expect("9 entries per rotation").into_pyarray(py)
+    numpy::ndarray::Array3::from_shape_vec((n, 3, 3), flat)
+        .expect("9 entries per rotation")
+        .into_pyarray(py)
+}
+
+fn mass_props(
+    mass: f64,
+    center_of_mass: &PyReadonlyArray1<'_, f64>,
+    inertia: &PyReadonlyArray2<'_, f64>,
+) -> PyResult<MassProps> {
+    let c = center_of_mass.as_array();
+    if c.len() != 3 {
+        return Err(PyValueError::new_err(format!(
+            "center_of_mass must have shape (3,), got {:?}",
+            c.shape()
+        )));
+    }
+    Ok(MassProps {
+        mass,
+        center_of_mass: Vec3::new(c[0], c[1], c[2]),
+        inertia: mat3("inertia", inertia)?,
+    })
 }
 
 /// Convex decomposition (parry V-HACD); returns a list of (vertices, faces) pieces.
@@ -102,12 +153,22 @@ fn decompose<'py>(
     max_hulls: u32,
 ) -> PyResult<Vec<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<i64>>)>> {
     let mesh = mesh_data(&vertices, &faces)?;
-    let params = DecompositionParams { resolution, concavity, max_hulls };
-    let pieces = py.detach(|| shape::decompose(&mesh, &params)).map_err(|e| to_py_err(py, e))?;
+    let params = DecompositionParams {
+        resolution,
+        concavity,
+        max_hulls,
+    };
+    let pieces = py
+        .detach(|| shape::decompose(&mesh, &params))
+        .map_err(|e| to_py_err(py, e))?;
     Ok(pieces
         .iter()
         .map(|p| {
-            let f: Vec<i64> = p.faces.iter().flat_map(|t| t.iter().map(|&i| i as i64)).collect();
+            let f: Vec<i64> = p
+                .faces
+                .iter()
+                .flat_map(|t| t.iter().map(|&i| i as i64))
+                .collect();
             let f = Array2::from_shape_vec((p.faces.len(), 3), f).expect("3 indices per face");
             (array_of_vec3(py, &p.vertices), f.into_pyarray(py))
         })
@@ -149,12 +210,11 @@ fn imagine_stable_poses<'py>(
     max_height: f64,
     threads: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let pieces = pieces.iter().map(|(v, f)| mesh_data(v, f)).collect::<PyResult<Vec<_>>>()?;
-    let c = center_of_mass.as_array();
-    if c.len() != 3 {
-        return Err(PyValueError::new_err(format!("center_of_mass must have shape (3,), got {:?}", c.shape())));
-    }
-    let props = MassProps { mass, center_of_mass: Vec3::new(c[0], c[1], c[2]), inertia: mat3("inertia", &inertia)? };
+    let pieces = pieces
+        .iter()
+        .map(|(v, f)| mesh_data(v, f))
+        .collect::<PyResult<Vec<_>>>()?;
+    let props = mass_props(mass, &center_of_mass, &inertia)?;
     let params = StablePoseParams {
         n_pitch,
         n_roll,
@@ -167,8 +227,16 @@ fn imagine_stable_poses<'py>(
         perturbation,
         perturbation_time,
         angular_damping,
-        settle: SettleParams { speed: settle_speed, displacement: settle_displacement, window: settle_window, max_time },
-        equivalence: Equivalence { max_angle, max_height },
+        settle: SettleParams {
+            speed: settle_speed,
+            displacement: settle_displacement,
+            window: settle_window,
+            max_time,
+        },
+        equivalence: Equivalence {
+            max_angle,
+            max_height,
+        },
         threads,
     };
     let set = py
@@ -180,31 +248,511 @@ fn imagine_stable_poses<'py>(
 
     let d = PyDict::new(py);
     let ps = &set.poses;
-    d.set_item("rotation", rotations(py, ps.iter().map(|p| p.pose.rotation)))?;
-    d.set_item("translation", array_of_vec3(py, &ps.iter().map(|p| p.pose.translation).collect::<Vec<_>>()))?;
-    d.set_item("pitch", ps.iter().map(|p| p.pitch).collect::<Vec<_>>().into_pyarray(py))?;
-    d.set_item("roll", ps.iter().map(|p| p.roll).collect::<Vec<_>>().into_pyarray(py))?;
-    d.set_item("height", ps.iter().map(|p| p.height).collect::<Vec<_>>().into_pyarray(py))?;
-    d.set_item("com_height", ps.iter().map(|p| p.com_height).collect::<Vec<_>>().into_pyarray(py))?;
-    d.set_item("count", ps.iter().map(|p| p.count as i64).collect::<Vec<_>>().into_pyarray(py))?;
-    d.set_item("probability", ps.iter().map(|p| p.probability).collect::<Vec<_>>().into_pyarray(py))?;
-    d.set_item("uniform_probability", ps.iter().map(|p| p.uniform_probability).collect::<Vec<_>>().into_pyarray(py))?;
+    d.set_item(
+        "rotation",
+        rotations(py, ps.iter().map(|p| p.pose.rotation)),
+    )?;
+    d.set_item(
+        "translation",
+        array_of_vec3(
+            py,
+            &ps.iter().map(|p| p.pose.translation).collect::<Vec<_>>(),
+        ),
+    )?;
+    d.set_item(
+        "pitch",
+        ps.iter()
+            .map(|p| p.pitch)
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        "roll",
+        ps.iter()
+            .map(|p| p.roll)
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        "height",
+        ps.iter()
+            .map(|p| p.height)
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        "com_height",
+        ps.iter()
+            .map(|p| p.com_height)
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        "count",
+        ps.iter()
+            .map(|p| p.count as i64)
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        "probability",
+        ps.iter()
+            .map(|p| p.probability)
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        "uniform_probability",
+        ps.iter()
+            .map(|p| p.uniform_probability)
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
     let dr = &set.drops;
-    d.set_item("drop_pitch", dr.iter().map(|x| x.pitch).collect::<Vec<_>>().into_pyarray(py))?;
-    d.set_item("drop_roll", dr.iter().map(|x| x.roll).collect::<Vec<_>>().into_pyarray(py))?;
-    d.set_item("drop_rotation", rotations(py, dr.iter().map(|x| x.pose.rotation)))?;
-    d.set_item("drop_translation", array_of_vec3(py, &dr.iter().map(|x| x.pose.translation).collect::<Vec<_>>()))?;
-    d.set_item("drop_settled", dr.iter().map(|x| x.settled).collect::<Vec<_>>().into_pyarray(py))?;
-    d.set_item("drop_failed", dr.iter().map(|x| x.failed).collect::<Vec<_>>().into_pyarray(py))?;
-    d.set_item("drop_steps", dr.iter().map(|x| x.steps as i64).collect::<Vec<_>>().into_pyarray(py))?;
-    d.set_item("drop_coset", dr.iter().map(|x| x.coset.map_or(-1, |k| k as i64)).collect::<Vec<_>>().into_pyarray(py))?;
+    d.set_item(
+        "drop_pitch",
+        dr.iter()
+            .map(|x| x.pitch)
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        "drop_roll",
+        dr.iter()
+            .map(|x| x.roll)
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        "drop_rotation",
+        rotations(py, dr.iter().map(|x| x.pose.rotation)),
+    )?;
+    d.set_item(
+        "drop_translation",
+        array_of_vec3(
+            py,
+            &dr.iter().map(|x| x.pose.translation).collect::<Vec<_>>(),
+        ),
+    )?;
+    d.set_item(
+        "drop_settled",
+        dr.iter()
+            .map(|x| x.settled)
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        "drop_failed",
+        dr.iter()
+            .map(|x| x.failed)
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        "drop_steps",
+        dr.iter()
+            .map(|x| x.steps as i64)
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        "drop_coset",
+        dr.iter()
+            .map(|x| x.coset.map_or(-1, |k| k as i64))
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
     Ok(d)
+}
+
+/// SAM thresholds by name over the defaults; an unknown name is an error.
+fn sam_params(overrides: Option<HashMap<String, f64>>) -> PyResult<SamParams> {
+    let mut p = SamParams::default();
+    for (k, v) in overrides.unwrap_or_default() {
+        if !v.is_finite() {
+            return Err(PyValueError::new_err(format!(
+                "SAM threshold {k} must be finite, got {v}"
+            )));
+        }
+        match k.as_str() {
+            "j_max" => p.j_max = v,
+            "l_max" => p.l_max = v,
+            "c_min" => p.c_min = v,
+            "c_min_loose" => p.c_min_loose = v,
+            "s_strict" => p.s_strict = v,
+            "s_max" => p.s_max = v,
+            "ss_min" => p.ss_min = v,
+            "height_min_frac" => p.height_min_frac = v,
+            "height_max_frac" => p.height_max_frac = v,
+            "delta_h_frac" => p.delta_h_frac = v,
+            "require_settled" => p.require_settled = v != 0.0,
+            _ => {
+                return Err(PyValueError::new_err(format!(
+                    "unknown SAM threshold {k:?}"
+                )))
+            }
+        }
+    }
+    Ok(p)
+}
+
+/// The SAM thresholds in force by default, by name (what `sam` overrides).
+#[pyfunction]
+fn default_sam_thresholds() -> HashMap<&'static str, f64> {
+    let p = SamParams::default();
+    HashMap::from([
+        ("j_max", p.j_max),
+        ("l_max", p.l_max),
+        ("c_min", p.c_min),
+        ("c_min_loose", p.c_min_loose),
+        ("s_strict", p.s_strict),
+        ("s_max", p.s_max),
+        ("ss_min", p.ss_min),
+        ("height_min_frac", p.height_min_frac),
+        ("height_max_frac", p.height_max_frac),
+        ("delta_h_frac", p.delta_h_frac),
+        ("require_settled", if p.require_settled { 1.0 } else { 0.0 }),
+    ])
+}
+
+/// Result of sitting imagination, kept in Rust so that it can be judged again with other
+/// thresholds (`rejudge`) without simulating again.
+#[pyclass(frozen, module = "chairprep._engine")]
+struct SittingRun {
+    result: classify::SittingImagination,
+    stable_poses: Vec<Pose>,
+    n_yaw: usize,
+}
+
+#[pymethods]
+impl SittingRun {
+    /// Agent scale relative to the reference URDF.
+    #[getter]
+    fn agent_scale(&self) -> f64 {
+        self.result.agent_scale
+    }
+
+    /// Agent standing height, metres.
+    #[getter]
+    fn agent_height(&self) -> f64 {
+        self.result.agent_height
+    }
+
+    /// The same drops judged with other SAM thresholds and N_min.
+    #[pyo3(signature = (*, n_min, sam = None))]
+    fn rejudge(&self, n_min: usize, sam: Option<HashMap<String, f64>>) -> PyResult<SittingRun> {
+        let params = sam_params(sam)?;
+        let mut trials = self.result.trials.clone();
+        for t in &mut trials {
+            t.sam.rejudge(self.result.agent_height, &params);
+        }
+        let result = classify::summarise(
+            trials,
+            &self.stable_poses,
+            self.n_yaw,
+            n_min,
+            self.result.agent_scale,
+        );
+        Ok(SittingRun {
+            result,
+            stable_poses: self.stable_poses.clone(),
+            n_yaw: self.n_yaw,
+        })
+    }
+
+    /// Per-pose and per-orientation summary as a dict of numpy arrays.
+    fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let r = &self.result;
+        let d = PyDict::new(py);
+        d.set_item("is_chair", r.is_chair)?;
+        d.set_item("functional", r.functional.map_or(-1, |f| f as i64))?;
+        d.set_item(
+            "n_total",
+            r.poses
+                .iter()
+                .map(|p| p.n_total as i64)
+                .collect::<Vec<_>>()
+                .into_pyarray(py),
+        )?;
+        d.set_item(
+            "n_max",
+            r.poses
+                .iter()
+                .map(|p| p.n_max as i64)
+                .collect::<Vec<_>>()
+                .into_pyarray(py),
+        )?;
+        let (np_, ny) = (r.poses.len(), self.n_yaw);
+        let mut n = numpy::ndarray::Array2::<i64>::zeros((np_, ny));
+        let mut ss = numpy::ndarray::Array2::<f64>::zeros((np_, ny));
+        let mut pos = numpy::ndarray::Array3::<f64>::from_elem((np_, ny, 3), f64::NAN);
+        let mut dir = numpy::ndarray::Array3::<f64>::from_elem((np_, ny, 3), f64::NAN);
+        for (i, p) in r.poses.iter().enumerate() {
+            for (k, o) in p.orientations.iter().enumerate() {
+                n[[i, k]] = o.n_correct as i64;
+                ss[[i, k]] = o.mean_score;
+                for (arr, v) in [(&mut pos, o.position), (&mut dir, o.direction)] {
+                    if let Some(v) = v {
+                        for c in 0..3 {
+                            arr[[i, k, c]] = v[c];
+                        }
+                    }
+                }
+            }
+        }
+        d.set_item("n_correct", n.into_pyarray(py))?;
+        d.set_item("mean_score", ss.into_pyarray(py))?;
+        d.set_item("position", pos.into_pyarray(py))?;
+        d.set_item("direction", dir.into_pyarray(py))?;
+        Ok(d)
+    }
+
+    /// Every drop as a dict of numpy arrays (one row per drop).
+    fn trials<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let ts = &self.result.trials;
+        let d = PyDict::new(py);
+        let ints =
+            |f: &dyn Fn(&classify::SittingTrial) -> i64| ts.iter().map(f).collect::<Vec<_>>();
+        let floats =
+            |f: &dyn Fn(&classify::SittingTrial) -> f64| ts.iter().map(f).collect::<Vec<_>>();
+        let bools =
+            |f: &dyn Fn(&classify::SittingTrial) -> bool| ts.iter().map(f).collect::<Vec<_>>();
+        d.set_item(
+            "stable_pose",
+            ints(&|t| t.stable_pose as i64).into_pyarray(py),
+        )?;
+        d.set_item(
+            "orientation",
+            ints(&|t| t.orientation as i64).into_pyarray(py),
+        )?;
+        d.set_item(
+            "position_index",
+            ints(&|t| t.position as i64).into_pyarray(py),
+        )?;
+        d.set_item("steps", ints(&|t| t.steps as i64).into_pyarray(py))?;
+        d.set_item("yaw", floats(&|t| t.yaw).into_pyarray(py))?;
+        d.set_item("offset", floats(&|t| t.offset).into_pyarray(py))?;
+        d.set_item("J", floats(&|t| t.sam.j).into_pyarray(py))?;
+        d.set_item("L", floats(&|t| t.sam.l).into_pyarray(py))?;
+        d.set_item("C", floats(&|t| t.sam.c).into_pyarray(py))?;
+        d.set_item(
+            "P_upper",
+            floats(&|t| t.sam.contacts.upper).into_pyarray(py),
+        )?;
+        d.set_item(
+            "P_pelvis",
+            floats(&|t| t.sam.contacts.pelvis).into_pyarray(py),
+        )?;
+        d.set_item(
+            "P_lthigh",
+            floats(&|t| t.sam.contacts.left_thigh).into_pyarray(py),
+        )?;
+        d.set_item(
+            "P_rthigh",
+            floats(&|t| t.sam.contacts.right_thigh).into_pyarray(py),
+        )?;
+        d.set_item("S", floats(&|t| t.sam.s).into_pyarray(py))?;
+        d.set_item("H_t", floats(&|t| t.sam.h_t).into_pyarray(py))?;
+        d.set_item("H_p", floats(&|t| t.sam.h_p).into_pyarray(py))?;
+        d.set_item("SS", floats(&|t| t.sam.ss).into_pyarray(py))?;
+        d.set_item("settled", bools(&|t| t.sam.settled).into_pyarray(py))?;
+        d.set_item("failed", bools(&|t| t.sam.failed).into_pyarray(py))?;
+        d.set_item("correct", bools(&|t| t.sam.correct).into_pyarray(py))?;
+        d.set_item(
+            "reasons",
+            ts.iter().map(|t| t.sam.reasons.clone()).collect::<Vec<_>>(),
+        )?;
+        d.set_item(
+            "pelvis_position",
+            array_of_vec3(
+                py,
+                &ts.iter()
+                    .map(|t| t.pelvis_in_object.translation)
+                    .collect::<Vec<_>>(),
+            ),
+        )?;
+        d.set_item(
+            "pelvis_rotation",
+            rotations(py, ts.iter().map(|t| t.pelvis_in_object.rotation)),
+        )?;
+        d.set_item(
+            "object_rotation",
+            rotations(py, ts.iter().map(|t| t.object_pose.rotation)),
+        )?;
+        d.set_item(
+            "object_position",
+            array_of_vec3(
+                py,
+                &ts.iter()
+                    .map(|t| t.object_pose.translation)
+                    .collect::<Vec<_>>(),
+            ),
+        )?;
+        let q: Vec<f64> = ts.iter().flat_map(|t| t.joint_angles.angles).collect();
+        let q = Array2::from_shape_vec((ts.len(), crate::agent::N_JOINTS), q)
+            .expect("17 angles per drop");
+        d.set_item("joint_angles", q.into_pyarray(py))?;
+        let mut seg = numpy::ndarray::Array3::<f64>::from_elem(
+            (ts.len(), crate::agent::N_LINKS, 7),
+            f64::NAN,
+        );
+        for (i, t) in ts.iter().enumerate() {
+            for (k, (a, b, r)) in t.link_segments.iter().enumerate() {
+                for c in 0..3 {
+                    seg[[i, k, c]] = a[c];
+                    seg[[i, k, 3 + c]] = b[c];
+                }
+                seg[[i, k, 6]] = *r;
+            }
+        }
+        d.set_item("link_segments", seg.into_pyarray(py))?;
+        Ok(d)
+    }
+}
+
+/// Sitting imagination: the agent dropped onto the fixed object in each stable pose
+/// `(rotations[i], positions[i])` (body frame → world, resting on z = 0), turned through `n_yaw`
+/// orientations, at `n_positions` points along world +x. The object's collider is its convex
+/// `pieces` or, when `mesh = (vertices, faces)` is given, that triangle mesh.
+#[pyfunction]
+#[pyo3(signature = (pieces, mass, center_of_mass, inertia, rotations, positions, *, mesh = None, n_yaw = 8,
+    n_positions = 6, position_step = 0.1, drop_height = 0.15, n_min = 1, agent_scale = None, dt = 1.0 / 60.0,
+    substeps = 4, max_time = 2.5, settle_speed = 0.05, settle_displacement = 0.003, settle_window = 0.25,
+    contact_distance = 0.02, sam = None, threads = 0, progress = None))]
+#[allow(clippy::too_many_arguments)]
+fn imagine_sitting<'py>(
+    py: Python<'py>,
+    pieces: Vec<(PyReadonlyArray2<'py, f64>, PyReadonlyArray2<'py, i64>)>,
+    mass: f64,
+    center_of_mass: PyReadonlyArray1<'py, f64>,
+    inertia: PyReadonlyArray2<'py, f64>,
+    rotations: numpy::PyReadonlyArray3<'py, f64>,
+    positions: PyReadonlyArray2<'py, f64>,
+    mesh: Option<(PyReadonlyArray2<'py, f64>, PyReadonlyArray2<'py, i64>)>,
+    n_yaw: usize,
+    n_positions: usize,
+    position_step: f64,
+    drop_height: f64,
+    n_min: usize,
+    agent_scale: Option<f64>,
+    dt: f64,
+    substeps: usize,
+    max_time: f64,
+    settle_speed: f64,
+    settle_displacement: f64,
+    settle_window: f64,
+    contact_distance: f64,
+    sam: Option<HashMap<String, f64>>,
+    threads: usize,
+    progress: Option<Bound<'py, PyAny>>,
+) -> PyResult<SittingRun> {
+    let pieces = pieces
+        .iter()
+        .map(|(v, f)| mesh_data(v, f))
+        .collect::<PyResult<Vec<_>>>()?;
+    let props = mass_props(mass, &center_of_mass, &inertia)?;
+    let mesh = mesh.as_ref().map(|(v, f)| mesh_data(v, f)).transpose()?;
+    let r = rotations.as_array();
+    let t = vec3s("positions", &positions)?;
+    if r.ndim() != 3 || r.shape()[1..] != [3, 3] || r.shape()[0] != t.len() {
+        return Err(PyValueError::new_err(format!(
+            "rotations must have shape (k, 3, 3) and positions (k, 3), got {:?} and ({}, 3)",
+            r.shape(),
+            t.len()
+        )));
+    }
+    let stable_poses: Vec<Pose> = (0..t.len())
+        .map(|i| {
+            let mut rows = [[0.0; 3]; 3];
+            for a in 0..3 {
+                for b in 0..3 {
+                    rows[a][b] = r[[i, a, b]];
+                }
+            }
+            Pose::new(mat_from_rows(rows), t[i])
+        })
+        .collect();
+    let params = SittingImaginationParams {
+        n_yaw,
+        n_positions,
+        position_step,
+        drop_height,
+        n_min,
+        drop: SittingDropParams {
+            dt,
+            substeps,
+            settle: SettleParams {
+                speed: settle_speed,
+                displacement: settle_displacement,
+                window: settle_window,
+                max_time,
+            },
+            contact_distance,
+        },
+        sam: sam_params(sam)?,
+        agent_scale,
+        threads,
+    };
+    let total = stable_poses.len() * n_yaw * n_positions;
+    let progress = progress.map(|p| p.unbind());
+    let done = AtomicUsize::new(0);
+    let result = py
+        .detach(|| {
+            let object = match &mesh {
+                Some(m) => FixedObject::new(m, &Pose::IDENTITY)?,
+                None => {
+                    FixedObject::from_rigid(&RigidObject::new(pieces, props)?, &Pose::IDENTITY)?
+                }
+            };
+            let Some(callback) = &progress else {
+                return classify::imagine_sitting(&object, &stable_poses, &params);
+            };
+            // The drops run on a scoped thread; this one reports progress to Python every
+            // 0.1 s (re-attaching only for the call; a failing callback is ignored).
+            std::thread::scope(|scope| {
+                let job = scope.spawn(|| {
+                    classify::imagine_sitting_with_progress(&object, &stable_poses, &params, &done)
+                });
+                let mut reported = usize::MAX;
+                loop {
+                    let finished = job.is_finished();
+                    let n = done.load(Ordering::Relaxed);
+                    if n != reported {
+                        Python::attach(|py| {
+                            let _ = callback.call1(py, (n, total));
+                        });
+                        reported = n;
+                    }
+                    if finished {
+                        break;
+                    }
+                    std::thread::sleep(std::time::Duration::from_millis(100));
+                }
+                job.join().unwrap_or_else(|_| {
+                    Err(EngineError::Simulation(
+                        "sitting imagination panicked".into(),
+                    ))
+                })
+            })
+        })
+        .map_err(|e| to_py_err(py, e))?;
+    Ok(SittingRun {
+        result,
+        stable_poses,
+        n_yaw,
+    })
 }
 
 /// d_pcp(R1, R2) = arccos(n_zᵀ R2 R1ᵀ n_z), radians.
 #[pyfunction]
-fn perceptible_difference(r1: PyReadonlyArray2<'_, f64>, r2: PyReadonlyArray2<'_, f64>) -> PyResult<f64> {
-    Ok(pose::perceptible_difference(&mat3("R1", &r1)?, &mat3("R2", &r2)?))
+fn perceptible_difference(
+    r1: PyReadonlyArray2<'_, f64>,
+    r2: PyReadonlyArray2<'_, f64>,
+) -> PyResult<f64> {
+    Ok(pose::perceptible_difference(
+        &mat3("R1", &r1)?,
+        &mat3("R2", &r2)?,
+    ))
 }
 
 /// ZYX Euler angles (yaw, pitch, roll) of a rotation matrix, radians.
@@ -217,10 +765,20 @@ fn zyx_angles(r: PyReadonlyArray2<'_, f64>) -> PyResult<(f64, f64, f64)> {
 #[pyo3(name = "_engine")]
 fn chairprep_engine(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
-    m.add("build_profile", if cfg!(debug_assertions) { "debug" } else { "release" })?;
+    m.add(
+        "build_profile",
+        if cfg!(debug_assertions) {
+            "debug"
+        } else {
+            "release"
+        },
+    )?;
     m.add_function(wrap_pyfunction!(decompose, m)?)?;
     m.add_function(wrap_pyfunction!(imagine_stable_poses, m)?)?;
     m.add_function(wrap_pyfunction!(perceptible_difference, m)?)?;
     m.add_function(wrap_pyfunction!(zyx_angles, m)?)?;
+    m.add_function(wrap_pyfunction!(imagine_sitting, m)?)?;
+    m.add_function(wrap_pyfunction!(default_sam_thresholds, m)?)?;
+    m.add_class::<SittingRun>()?;
     Ok(())
 }

@@ -72,7 +72,9 @@ pub struct SamParams {
     /// Minimum per-orientation number of correct sittings for a chair, N_min (paper: 3). Used by
     /// classification, not by [`evaluate`].
     pub n_min: usize,
-    /// Whether an unsettled drop is rejected.
+    /// Whether an unsettled drop is rejected. Off by default: the drop is judged at its time
+    /// cap, as the authors judged theirs after a fixed number of steps (see
+    /// [`crate::sitting::SittingDropParams`]).
     pub require_settled: bool,
     /// Lower bound of the product J·L in SS, so that SS stays finite at J = 0 or L = 0.
     pub jl_floor: f64,
@@ -93,8 +95,16 @@ impl Default for SamParams {
         set("chest_roty", 0.5, None);
         set("chest_rotz", 1.0, Some((-PI / 6.0, PI / 6.0)));
         for side in ["left", "right"] {
-            set(&format!("{side}_hip_rotx"), 0.5, Some((-PI / 6.0, PI / 6.0)));
-            set(&format!("{side}_hip_rotz"), 0.8, Some((-PI / 4.0, PI / 3.0)));
+            set(
+                &format!("{side}_hip_rotx"),
+                0.5,
+                Some((-PI / 6.0, PI / 6.0)),
+            );
+            set(
+                &format!("{side}_hip_rotz"),
+                0.8,
+                Some((-PI / 4.0, PI / 3.0)),
+            );
             set(&format!("{side}_knee"), 0.5, Some((-PI / 6.0, PI / 3.0)));
         }
         SamParams {
@@ -116,7 +126,7 @@ impl Default for SamParams {
             height_max_frac: 1.0,
             delta_h_frac: 0.15,
             n_min: 3,
-            require_settled: true,
+            require_settled: false,
             jl_floor: 1e-6,
         }
     }
@@ -129,7 +139,11 @@ pub fn joint_score(q: &Configuration, params: &SamParams) -> f64 {
         .map(|i| {
             let d = q.angles[i] - params.key.angles[i];
             let (lo, hi) = params.joint_bands[i];
-            let w = if d < lo || d > hi { params.joint_weights[i] * params.band_penalty } else { params.joint_weights[i] };
+            let w = if d < lo || d > hi {
+                params.joint_weights[i] * params.band_penalty
+            } else {
+                params.joint_weights[i]
+            };
             w * d.abs()
         })
         .sum()
@@ -164,9 +178,12 @@ fn heading(pelvis: &Pose) -> Vec3 {
 /// Returns +∞ when a link pose is missing (failed drop).
 pub fn link_score(link_poses: &[(LinkName, Pose)], params: &SamParams) -> f64 {
     let get = |n: LinkName| link_poses.iter().find(|(m, _)| *m == n).map(|(_, p)| *p);
-    let (Some(pelvis), Some(chest), Some(lt), Some(rt)) =
-        (get(LinkName::Pelvis), get(LinkName::Chest), get(LinkName::LeftThigh), get(LinkName::RightThigh))
-    else {
+    let (Some(pelvis), Some(chest), Some(lt), Some(rt)) = (
+        get(LinkName::Pelvis),
+        get(LinkName::Chest),
+        get(LinkName::LeftThigh),
+        get(LinkName::RightThigh),
+    ) else {
         return f64::INFINITY;
     };
     let h = heading(&pelvis);
@@ -210,9 +227,23 @@ pub struct ContactScore {
 pub fn contact_score(outcome: &SittingOutcome) -> ContactScore {
     let p = |n: LinkName| outcome.contacts.get(n).count as f64;
     let head_chest = p(LinkName::Head) + p(LinkName::Chest);
-    let upper = if head_chest > 0.0 { head_chest } else { (p(LinkName::LeftUpperArm) + p(LinkName::RightUpperArm)) / 2.0 };
-    let (pelvis, left_thigh, right_thigh) = (p(LinkName::Pelvis), p(LinkName::LeftThigh), p(LinkName::RightThigh));
-    ContactScore { upper, pelvis, left_thigh, right_thigh, total: upper + pelvis + left_thigh + right_thigh }
+    let upper = if head_chest > 0.0 {
+        head_chest
+    } else {
+        (p(LinkName::LeftUpperArm) + p(LinkName::RightUpperArm)) / 2.0
+    };
+    let (pelvis, left_thigh, right_thigh) = (
+        p(LinkName::Pelvis),
+        p(LinkName::LeftThigh),
+        p(LinkName::RightThigh),
+    );
+    ContactScore {
+        upper,
+        pelvis,
+        left_thigh,
+        right_thigh,
+        total: upper + pelvis + left_thigh + right_thigh,
+    }
 }
 
 /// Symmetry S = |j_ls − j_rs| + |j_lt − j_rt| + |j_lk − j_rk|, with j_s the shoulder flexion
@@ -225,15 +256,37 @@ pub fn symmetry(q: &Configuration) -> f64 {
         + (g("left_knee") - g("right_knee")).abs()
 }
 
-/// Sitting heights (H_t, H_p): mean world height (z, metres above the ground plane) of all
-/// thigh contact points (both thighs pooled) and of the pelvis contact points; 0 when there are
-/// none.
+/// Sitting heights (H_t, H_p), metres above the ground plane: H_t is the mean world height of
+/// all thigh contact points (both thighs pooled), 0 when there are none; H_p the mean height of
+/// the pelvis contact points or, when the pelvis touches nothing, the height of the pelvis
+/// sphere's lowest point ([`SittingOutcome::pelvis_bottom`]).
+///
+/// Why the fallback: in the agent's geometry the thigh capsules reach 0.22·s below the hip axis
+/// and the pelvis sphere only 0.08·s, so an agent sitting on its thighs on a flat seat holds its
+/// pelvis about 0.14·s (3 cm for a child-size agent) above the seat, beyond any contact margin
+/// that does not also count near misses elsewhere. Measured on the calibration chairs, the
+/// correct sittings had P_pelvis = 0 in most drops. The lowest point is where a pelvis contact
+/// would be, so the criterion keeps its meaning (pelvis and thighs at one height, above the
+/// floor).
 pub fn heights(outcome: &SittingOutcome) -> (f64, f64) {
     let c = &outcome.contacts;
-    let (l, r, p) = (c.get(LinkName::LeftThigh), c.get(LinkName::RightThigh), c.get(LinkName::Pelvis));
+    let (l, r, p) = (
+        c.get(LinkName::LeftThigh),
+        c.get(LinkName::RightThigh),
+        c.get(LinkName::Pelvis),
+    );
     let n = l.count + r.count;
-    let h_t = if n > 0 { (l.mean_height * l.count as f64 + r.mean_height * r.count as f64) / n as f64 } else { 0.0 };
-    (h_t, p.mean_height)
+    let h_t = if n > 0 {
+        (l.mean_height * l.count as f64 + r.mean_height * r.count as f64) / n as f64
+    } else {
+        0.0
+    };
+    let h_p = if p.count > 0 {
+        p.mean_height
+    } else {
+        outcome.pelvis_bottom
+    };
+    (h_t, h_p)
 }
 
 /// Sitting score SS = H_t / (J·L·H_agent), with J·L floored at `params.jl_floor`.
@@ -241,7 +294,7 @@ pub fn sitting_score(h_t: f64, j: f64, l: f64, agent_height: f64, params: &SamPa
     h_t / ((j * l).max(params.jl_floor) * agent_height)
 }
 
-/// The SAM's verdict on one drop.
+/// The SAM's scores and verdict on one drop.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SamResult {
     /// Joint score J.
@@ -250,6 +303,8 @@ pub struct SamResult {
     pub l: f64,
     /// Contact score C.
     pub c: f64,
+    /// The contact counts C is made of.
+    pub contacts: ContactScore,
     /// Symmetry S, radians.
     pub s: f64,
     /// Mean thigh contact height, metres.
@@ -258,10 +313,83 @@ pub struct SamResult {
     pub h_p: f64,
     /// Sitting score SS.
     pub ss: f64,
+    /// Whether the drop came to rest before its time cap.
+    pub settled: bool,
+    /// Whether the drop ended with the torso on the floor.
+    pub fell: bool,
+    /// Whether the simulation failed (panic or non-finite state).
+    pub failed: bool,
     /// Whether every criterion of the correct-sitting rule holds.
     pub correct: bool,
     /// The criteria that failed (empty when `correct`).
     pub reasons: Vec<&'static str>,
+}
+
+impl SamResult {
+    /// The correct-sitting rule on these scores for an agent `agent_height` metres tall: the
+    /// names of the criteria that fail (empty for a correct sitting). See [`evaluate`].
+    pub fn failed_criteria(&self, agent_height: f64, params: &SamParams) -> Vec<&'static str> {
+        let mut reasons = Vec::new();
+        if self.failed {
+            reasons.push("simulation failed");
+        }
+        if self.fell {
+            reasons.push("fell to the floor");
+        }
+        if params.require_settled && !self.settled {
+            reasons.push("not settled");
+        }
+        if !(self.j < params.j_max) {
+            reasons.push("joint score J too high");
+        }
+        if !(self.l < params.l_max) {
+            reasons.push("link score L too high");
+        }
+        let c_min = if self.s < params.s_strict {
+            params.c_min_loose
+        } else {
+            params.c_min
+        };
+        if !(self.c > c_min) {
+            reasons.push("too few contact points C");
+        }
+        if !(self.s < params.s_max) {
+            reasons.push("asymmetric S");
+        }
+        if !(self.ss > params.ss_min) {
+            reasons.push("sitting score SS too low");
+        }
+        if !(self.contacts.upper > 0.0) {
+            reasons.push("no upper-body contact");
+        }
+        if !(self.contacts.left_thigh > 0.0) {
+            reasons.push("no left-thigh contact");
+        }
+        if !(self.contacts.right_thigh > 0.0) {
+            reasons.push("no right-thigh contact");
+        }
+        let (lo, hi) = (
+            params.height_min_frac * agent_height,
+            params.height_max_frac * agent_height,
+        );
+        if !(self.h_t >= lo && self.h_t <= hi) {
+            reasons.push("thigh height H_t out of band");
+        }
+        if !(self.h_p >= lo && self.h_p <= hi) {
+            reasons.push("pelvis height H_p out of band");
+        }
+        if !((self.h_p - self.h_t).abs() < params.delta_h_frac * agent_height) {
+            reasons.push("pelvis and thigh heights differ too much");
+        }
+        reasons
+    }
+
+    /// Applies the rule again with other thresholds (the scores do not depend on them, except
+    /// J, L and SS on the weights, bands and key configuration, which stay as computed).
+    pub fn rejudge(&mut self, agent_height: f64, params: &SamParams) {
+        self.reasons = self.failed_criteria(agent_height, params);
+        self.correct = self.reasons.is_empty();
+    }
 }
 
 /// Scores `outcome` for an agent `agent_height` metres tall and applies the correct-sitting rule:
@@ -272,51 +400,25 @@ pub struct SamResult {
 pub fn evaluate(outcome: &SittingOutcome, agent_height: f64, params: &SamParams) -> SamResult {
     let j = joint_score(&outcome.joint_angles, params);
     let l = link_score(&outcome.link_poses, params);
-    let cs = contact_score(outcome);
+    let contacts = contact_score(outcome);
     let s = symmetry(&outcome.joint_angles);
     let (h_t, h_p) = heights(outcome);
     let ss = sitting_score(h_t, j, l, agent_height, params);
-    let mut reasons = Vec::new();
-    if outcome.failed {
-        reasons.push("simulation failed");
-    }
-    if params.require_settled && !outcome.settled {
-        reasons.push("not settled");
-    }
-    if !(j < params.j_max) {
-        reasons.push("joint score J too high");
-    }
-    if !(l < params.l_max) {
-        reasons.push("link score L too high");
-    }
-    let c_min = if s < params.s_strict { params.c_min_loose } else { params.c_min };
-    if !(cs.total > c_min) {
-        reasons.push("too few contact points C");
-    }
-    if !(s < params.s_max) {
-        reasons.push("asymmetric S");
-    }
-    if !(ss > params.ss_min) {
-        reasons.push("sitting score SS too low");
-    }
-    if !(cs.upper > 0.0) {
-        reasons.push("no upper-body contact");
-    }
-    if !(cs.left_thigh > 0.0) {
-        reasons.push("no left-thigh contact");
-    }
-    if !(cs.right_thigh > 0.0) {
-        reasons.push("no right-thigh contact");
-    }
-    let (lo, hi) = (params.height_min_frac * agent_height, params.height_max_frac * agent_height);
-    if !(h_t >= lo && h_t <= hi) {
-        reasons.push("thigh height H_t out of band");
-    }
-    if !(h_p >= lo && h_p <= hi) {
-        reasons.push("pelvis height H_p out of band");
-    }
-    if !((h_p - h_t).abs() < params.delta_h_frac * agent_height) {
-        reasons.push("pelvis and thigh heights differ too much");
-    }
-    SamResult { j, l, c: cs.total, s, h_t, h_p, ss, correct: reasons.is_empty(), reasons }
+    let mut r = SamResult {
+        j,
+        l,
+        c: contacts.total,
+        contacts,
+        s,
+        h_t,
+        h_p,
+        ss,
+        settled: outcome.settled,
+        fell: outcome.fell,
+        failed: outcome.failed,
+        correct: false,
+        reasons: Vec::new(),
+    };
+    r.rejudge(agent_height, params);
+    r
 }

@@ -29,7 +29,12 @@ impl Default for SettleParams {
     fn default() -> Self {
         // 2 mm over 0.25 s is a fifth of Δz_es = 1 cm; 5 cm/s is rapier's own sleep threshold.
         // Some reference chairs take 6–9 s of slow rocking to come to rest, hence 10 s.
-        SettleParams { speed: 0.05, displacement: 0.002, window: 0.25, max_time: 10.0 }
+        SettleParams {
+            speed: 0.05,
+            displacement: 0.002,
+            window: 0.25,
+            max_time: 10.0,
+        }
     }
 }
 
@@ -38,16 +43,28 @@ impl SettleParams {
     pub fn validate(&self) -> Result<()> {
         let pos = |x: f64| x > 0.0 && x.is_finite();
         if !pos(self.speed) {
-            return Err(invalid_param(format!("settle speed must be positive m/s, got {}", self.speed)));
+            return Err(invalid_param(format!(
+                "settle speed must be positive m/s, got {}",
+                self.speed
+            )));
         }
         if !pos(self.displacement) {
-            return Err(invalid_param(format!("settle displacement must be positive m, got {}", self.displacement)));
+            return Err(invalid_param(format!(
+                "settle displacement must be positive m, got {}",
+                self.displacement
+            )));
         }
         if !pos(self.window) {
-            return Err(invalid_param(format!("settle window must be positive s, got {}", self.window)));
+            return Err(invalid_param(format!(
+                "settle window must be positive s, got {}",
+                self.window
+            )));
         }
         if !(self.max_time > self.window && self.max_time <= 120.0) {
-            return Err(invalid_param(format!("max_time must be in (window, 120] s, got {}", self.max_time)));
+            return Err(invalid_param(format!(
+                "max_time must be in (window, 120] s, got {}",
+                self.max_time
+            )));
         }
         Ok(())
     }
@@ -116,7 +133,12 @@ mod tests {
 
     #[test]
     fn needs_a_full_quiet_window() {
-        let p = SettleParams { speed: 0.01, displacement: 0.001, window: 0.1, max_time: 1.0 };
+        let p = SettleParams {
+            speed: 0.01,
+            displacement: 0.001,
+            window: 0.1,
+            max_time: 1.0,
+        };
         let mut m = SettleMonitor::new(&p, Vec3::ZERO, 1.0, 0.01);
         for _ in 0..9 {
             assert!(!m.update(&Pose::IDENTITY, Vec3::ZERO, Vec3::ZERO));
@@ -128,7 +150,12 @@ mod tests {
 
     #[test]
     fn slow_creep_beyond_the_displacement_is_not_settled() {
-        let p = SettleParams { speed: 0.05, displacement: 0.001, window: 0.1, max_time: 1.0 };
+        let p = SettleParams {
+            speed: 0.05,
+            displacement: 0.001,
+            window: 0.1,
+            max_time: 1.0,
+        };
         let mut m = SettleMonitor::new(&p, Vec3::ZERO, 1.0, 0.01);
         // 1.5 cm/s of creep: 1.35 mm per window, never below the displacement bound.
         let v = Vec3::new(0.015, 0.0, 0.0);
@@ -146,9 +173,25 @@ mod tests {
 
     #[test]
     fn rejects_bad_ranges() {
-        assert!(SettleParams { speed: 0.0, ..Default::default() }.validate().is_err());
-        assert!(SettleParams { displacement: f64::NAN, ..Default::default() }.validate().is_err());
-        assert!(SettleParams { max_time: 0.1, window: 0.2, ..Default::default() }.validate().is_err());
+        assert!(SettleParams {
+            speed: 0.0,
+            ..Default::default()
+        }
+        .validate()
+        .is_err());
+        assert!(SettleParams {
+            displacement: f64::NAN,
+            ..Default::default()
+        }
+        .validate()
+        .is_err());
+        assert!(SettleParams {
+            max_time: 0.1,
+            window: 0.2,
+            ..Default::default()
+        }
+        .validate()
+        .is_err());
         assert!(SettleParams::default().validate().is_ok());
     }
 }

@@ -1,7 +1,7 @@
 //! The object's collision model: convex pieces for dynamic drops, and mass properties taken from
 //! the real mesh (not from the union of pieces, which over-fills concave parts).
 
-use std::panic::{catch_unwind, AssertUnwindSafe};
+use crate::guard::catch_quietly;
 
 use rapier3d::parry::mass_properties::MassProperties;
 use rapier3d::parry::shape::SharedShape;
@@ -25,14 +25,18 @@ impl TriMeshData {
     /// Checks that the mesh is non-empty, finite and that every index is in range.
     pub fn validate(&self, what: &str) -> Result<()> {
         if self.vertices.is_empty() || self.faces.is_empty() {
-            return Err(invalid_mesh(format!("{what} has no vertices or no triangles")));
+            return Err(invalid_mesh(format!(
+                "{what} has no vertices or no triangles"
+            )));
         }
         if let Some(i) = self.vertices.iter().position(|v| !v.is_finite()) {
             return Err(invalid_mesh(format!("{what}: vertex {i} is not finite")));
         }
         let n = self.vertices.len() as u32;
         if let Some(f) = self.faces.iter().find(|f| f.iter().any(|&i| i >= n)) {
-            return Err(invalid_mesh(format!("{what}: face {f:?} indexes past the {n} vertices")));
+            return Err(invalid_mesh(format!(
+                "{what}: face {f:?} indexes past the {n} vertices"
+            )));
         }
         Ok(())
     }
@@ -45,9 +49,10 @@ impl TriMeshData {
 
 /// Axis-aligned bounds `(min, max)` of a set of points (infinite for an empty set).
 pub fn bounds_of(points: impl IntoIterator<Item = Vec3>) -> (Vec3, Vec3) {
-    points
-        .into_iter()
-        .fold((Vec3::splat(f64::INFINITY), Vec3::splat(f64::NEG_INFINITY)), |(lo, hi), v| (lo.min(v), hi.max(v)))
+    points.into_iter().fold(
+        (Vec3::splat(f64::INFINITY), Vec3::splat(f64::NEG_INFINITY)),
+        |(lo, hi), v| (lo.min(v), hi.max(v)),
+    )
 }
 
 /// Mass, centre of mass and inertia (about the centre of mass) of a rigid body, in its own frame.
@@ -66,7 +71,10 @@ impl MassProps {
     /// inertia satisfying the triangle inequality of principal moments.
     pub fn validate(&self) -> Result<()> {
         if !(self.mass.is_finite() && self.mass > 0.0) {
-            return Err(invalid_param(format!("mass must be positive and finite, got {}", self.mass)));
+            return Err(invalid_param(format!(
+                "mass must be positive and finite, got {}",
+                self.mass
+            )));
         }
         if !self.center_of_mass.is_finite() {
             return Err(invalid_param("centre of mass is not finite"));
@@ -75,7 +83,12 @@ impl MassProps {
         if !m.is_finite() {
             return Err(invalid_param("inertia is not finite"));
         }
-        let asym = (m - m.transpose()).abs().to_cols_array().iter().cloned().fold(0.0, f64::max);
+        let asym = (m - m.transpose())
+            .abs()
+            .to_cols_array()
+            .iter()
+            .cloned()
+            .fold(0.0, f64::max);
         let scale = m.abs().to_cols_array().iter().cloned().fold(0.0, f64::max);
         if asym > 1e-6 * scale.max(1e-12) {
             return Err(invalid_param("inertia tensor is not symmetric"));
@@ -89,7 +102,9 @@ impl MassProps {
             return Err(invalid_param("inertia tensor is not positive definite"));
         }
         if p.x + p.y + tol < p.z || p.y + p.z + tol < p.x || p.z + p.x + tol < p.y {
-            return Err(invalid_param("principal moments violate the triangle inequality"));
+            return Err(invalid_param(
+                "principal moments violate the triangle inequality",
+            ));
         }
         Ok(())
     }
@@ -101,7 +116,9 @@ impl MassProps {
     pub fn from_closed_mesh(mesh: &TriMeshData, density: f64) -> Result<MassProps> {
         mesh.validate("mesh")?;
         if !(density.is_finite() && density > 0.0) {
-            return Err(invalid_param(format!("density must be positive, got {density}")));
+            return Err(invalid_param(format!(
+                "density must be positive, got {density}"
+            )));
         }
         let mut volume = 0.0;
         let mut first = Vec3::ZERO;
@@ -125,7 +142,11 @@ impl MassProps {
         let com = first / volume;
         let about_com = second * density - outer(com, com) * mass;
         let trace = about_com.col(0).x + about_com.col(1).y + about_com.col(2).z;
-        let props = MassProps { mass, center_of_mass: com, inertia: Mat3::from_diagonal(Vec3::splat(trace)) - about_com };
+        let props = MassProps {
+            mass,
+            center_of_mass: com,
+            inertia: Mat3::from_diagonal(Vec3::splat(trace)) - about_com,
+        };
         props.validate().map_err(|e| {
             invalid_mesh(format!("mesh is not closed or not outward-oriented ({e})"))
         })?;
@@ -134,7 +155,11 @@ impl MassProps {
 
     /// The f32 mass properties the simulation uses.
     pub(crate) fn to_sim(self) -> MassProperties {
-        MassProperties::with_inertia_matrix(to_sim(self.center_of_mass), self.mass as f32, mat_to_sim(self.inertia))
+        MassProperties::with_inertia_matrix(
+            to_sim(self.center_of_mass),
+            self.mass as f32,
+            mat_to_sim(self.inertia),
+        )
     }
 }
 
@@ -153,7 +178,11 @@ impl Default for DecompositionParams {
     fn default() -> Self {
         // Resolution 64 keeps chair legs (a few cm on a 1 m chair) as separate pieces while
         // decomposing a reference chair in well under a second in release builds.
-        DecompositionParams { resolution: 64, concavity: 0.01, max_hulls: 64 }
+        DecompositionParams {
+            resolution: 64,
+            concavity: 0.01,
+            max_hulls: 64,
+        }
     }
 }
 
@@ -162,10 +191,16 @@ impl Default for DecompositionParams {
 pub fn decompose(mesh: &TriMeshData, params: &DecompositionParams) -> Result<Vec<TriMeshData>> {
     mesh.validate("mesh")?;
     if params.resolution < 8 || params.resolution > 512 {
-        return Err(invalid_param(format!("resolution must be in [8, 512], got {}", params.resolution)));
+        return Err(invalid_param(format!(
+            "resolution must be in [8, 512], got {}",
+            params.resolution
+        )));
     }
     if !(params.concavity > 0.0 && params.concavity < 1.0) {
-        return Err(invalid_param(format!("concavity must be in (0, 1), got {}", params.concavity)));
+        return Err(invalid_param(format!(
+            "concavity must be in (0, 1), got {}",
+            params.concavity
+        )));
     }
     if params.max_hulls == 0 {
         return Err(invalid_param("max_hulls must be at least 1"));
@@ -176,7 +211,9 @@ pub fn decompose(mesh: &TriMeshData, params: &DecompositionParams) -> Result<Vec
         max_convex_hulls: params.max_hulls,
         // Flood fill keeps closed meshes solid. On open meshes (scans, the reference chairs) it
         // leaks and leaves surface voxels; the exact hulls below still give every part volume.
-        fill_mode: FillMode::FloodFill { detect_cavities: false },
+        fill_mode: FillMode::FloodFill {
+            detect_cavities: false,
+        },
         ..VHACDParameters::default()
     };
     // V-HACD's clipping-plane search can hit a degenerate hull and panic (parry issue #223,
@@ -188,10 +225,17 @@ pub fn decompose(mesh: &TriMeshData, params: &DecompositionParams) -> Result<Vec
         .iter()
         .map(|&dr| (params.resolution as i64 + dr).clamp(8, 512) as u32)
         .find_map(|resolution| {
-            let p = VHACDParameters { resolution, ..vparams };
-            catch_unwind(AssertUnwindSafe(|| VHACD::decompose(&p, &points, &mesh.faces, true))).ok()
+            let p = VHACDParameters {
+                resolution,
+                ..vparams
+            };
+            catch_quietly(|| VHACD::decompose(&p, &points, &mesh.faces, true))
         })
-        .ok_or_else(|| EngineError::Simulation("convex decomposition (V-HACD) failed at every resolution tried".into()))?;
+        .ok_or_else(|| {
+            EngineError::Simulation(
+                "convex decomposition (V-HACD) failed at every resolution tried".into(),
+            )
+        })?;
     // Each piece is the exact hull of the mesh's own surface inside the part's voxels. parry's
     // `compute_exact_convex_hulls` unwraps its hull and panics on near-degenerate point sets
     // (seen on a reference chair), so hull each part with the fallible routine and fall back
@@ -200,20 +244,24 @@ pub fn decompose(mesh: &TriMeshData, params: &DecompositionParams) -> Result<Vec
         .voxel_parts()
         .iter()
         .filter_map(|part| {
-            let exact = catch_unwind(AssertUnwindSafe(|| part.compute_primitive_intersections(&points, &mesh.faces)))
-                .ok()
-                .and_then(|pts| try_convex_hull(&pts).ok());
+            let exact =
+                catch_quietly(|| part.compute_primitive_intersections(&points, &mesh.faces))
+                    .and_then(|pts| try_convex_hull(&pts).ok());
             let hull = exact.or_else(|| {
-                catch_unwind(AssertUnwindSafe(|| part.compute_convex_hull(1)))
-                    .ok()
+                catch_quietly(|| part.compute_convex_hull(1))
                     .and_then(|(pts, _)| try_convex_hull(&pts).ok())
             });
             hull.filter(|(v, f)| v.len() >= 4 && !f.is_empty())
-                .map(|(v, faces)| TriMeshData { vertices: v.into_iter().map(from_sim).collect(), faces })
+                .map(|(v, faces)| TriMeshData {
+                    vertices: v.into_iter().map(from_sim).collect(),
+                    faces,
+                })
         })
         .collect();
     if pieces.is_empty() {
-        return Err(invalid_mesh("convex decomposition produced no piece with volume"));
+        return Err(invalid_mesh(
+            "convex decomposition produced no piece with volume",
+        ));
     }
     Ok(pieces)
 }
@@ -248,17 +296,20 @@ impl RigidObject {
         let mut support_points = Vec::new();
         for (i, piece) in pieces.iter().enumerate() {
             if piece.vertices.is_empty() || piece.vertices.iter().any(|v| !v.is_finite()) {
-                return Err(invalid_mesh(format!("convex piece {i} is empty or not finite")));
+                return Err(invalid_mesh(format!(
+                    "convex piece {i} is empty or not finite"
+                )));
             }
             let points: Vec<_> = piece.vertices.iter().map(|v| to_sim(*v)).collect();
-            let hull = catch_unwind(AssertUnwindSafe(|| SharedShape::convex_hull(&points)))
-                .ok()
+            let hull = catch_quietly(|| SharedShape::convex_hull(&points))
                 .flatten()
                 .ok_or_else(|| invalid_mesh(format!("convex piece {i} is flat or degenerate")))?;
             let (lo, hi) = piece.bounds();
             let size = (hi - lo).max_element();
             if (hull.mass_properties(1.0).mass() as f64) <= 1e-6 * size.powi(3) {
-                return Err(invalid_mesh(format!("convex piece {i} is flat or degenerate (no volume)")));
+                return Err(invalid_mesh(format!(
+                    "convex piece {i} is flat or degenerate (no volume)"
+                )));
             }
             if let Some(poly) = hull.as_convex_polyhedron() {
                 support_points.extend(poly.points().iter().map(|p| from_sim(*p)));
@@ -266,11 +317,20 @@ impl RigidObject {
             parts.push((rapier3d::math::Pose::IDENTITY, hull));
         }
         let shape = SharedShape::compound(parts);
-        Ok(RigidObject { pieces, mass, shape, support_points })
+        Ok(RigidObject {
+            pieces,
+            mass,
+            shape,
+            support_points,
+        })
     }
 
     /// Builds an object from a closed mesh: V-HACD pieces and exact mass at `density`.
-    pub fn from_closed_mesh(mesh: &TriMeshData, density: f64, params: &DecompositionParams) -> Result<Self> {
+    pub fn from_closed_mesh(
+        mesh: &TriMeshData,
+        density: f64,
+        params: &DecompositionParams,
+    ) -> Result<Self> {
         let mass = MassProps::from_closed_mesh(mesh, density)?;
         RigidObject::new(decompose(mesh, params)?, mass)
     }
@@ -298,7 +358,10 @@ impl RigidObject {
     /// Largest distance of a support point from the centre of mass, metres.
     pub fn radius(&self) -> f64 {
         let c = self.mass.center_of_mass;
-        self.support_points.iter().map(|p| (*p - c).length()).fold(0.0, f64::max)
+        self.support_points
+            .iter()
+            .map(|p| (*p - c).length())
+            .fold(0.0, f64::max)
     }
 }
 
@@ -315,12 +378,18 @@ pub fn box_mesh(half_extents: Vec3) -> TriMeshData {
         })
         .collect();
     let faces = vec![
-        [0, 2, 1], [1, 2, 3], // -z
-        [4, 5, 6], [5, 7, 6], // +z
-        [0, 1, 4], [1, 5, 4], // -y
-        [2, 6, 3], [3, 6, 7], // +y
-        [0, 4, 2], [2, 4, 6], // -x
-        [1, 3, 5], [3, 7, 5], // +x
+        [0, 2, 1],
+        [1, 2, 3], // -z
+        [4, 5, 6],
+        [5, 7, 6], // +z
+        [0, 1, 4],
+        [1, 5, 4], // -y
+        [2, 6, 3],
+        [3, 6, 7], // +y
+        [0, 4, 2],
+        [2, 4, 6], // -x
+        [1, 3, 5],
+        [3, 7, 5], // +x
     ];
     TriMeshData { vertices, faces }
 }
@@ -349,7 +418,10 @@ mod tests {
         for f in &mut mesh.faces {
             f.swap(1, 2);
         }
-        assert!(matches!(MassProps::from_closed_mesh(&mesh, 600.0), Err(EngineError::InvalidMesh(_))));
+        assert!(matches!(
+            MassProps::from_closed_mesh(&mesh, 600.0),
+            Err(EngineError::InvalidMesh(_))
+        ));
     }
 
     #[test]

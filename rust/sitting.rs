@@ -8,7 +8,7 @@
 //! triangle-mesh collider ([`FixedObject`]); the caller places it so that it rests on that plane
 //! (e.g. in one of its stable poses).
 
-use std::panic::{catch_unwind, AssertUnwindSafe};
+use crate::guard::catch_quietly;
 
 use rapier3d::math::Rotation;
 use rapier3d::prelude::*;
@@ -25,29 +25,60 @@ use crate::stable::GRAVITY;
 const GROUND_HALF_WIDTH: f32 = 50.0;
 /// Half the thickness of the ground slab, metres; its top face is the plane z = 0.
 const GROUND_HALF_THICKNESS: f32 = 0.5;
+/// Links whose touching the floor ends a drop as a fall.
+const TORSO: [LinkName; 3] = [LinkName::Pelvis, LinkName::Chest, LinkName::Head];
+/// A sphere whose lowest point is below this height touches the floor, metres.
+const FLOOR_TOUCH: f64 = 1e-3;
+/// Link speed above which a drop counts as diverged, m/s.
+const MAX_LINK_SPEED: f64 = 50.0;
 /// Coulomb friction of the object and of the ground (the authors' value).
 pub const OBJECT_FRICTION: f64 = 1.0;
 
-/// A fixed (static) rigid object: its triangle mesh as a rapier trimesh collider, in a world pose.
-///
-/// The collider is built with `TriMeshFlags::FIX_INTERNAL_EDGES` (which also merges duplicate
-/// vertices and computes pseudo-normals, but does not assume outward orientation), so open and
-/// noisy scans are safe. Friction [`OBJECT_FRICTION`], restitution 0.
+/// A fixed (static) rigid object in a world pose: either its convex pieces (the collision model
+/// of stable-pose imagination, [`FixedObject::from_rigid`]) or its triangle mesh as a trimesh
+/// collider ([`FixedObject::new`]). Friction [`OBJECT_FRICTION`], restitution 0.
 #[derive(Clone)]
 pub struct FixedObject {
     shape: SharedShape,
+    /// Points whose hull bounds the collider, object frame (for placing the object and the
+    /// agent).
+    points: std::sync::Arc<Vec<crate::math::Vec3>>,
     pose: Pose,
 }
 
 impl std::fmt::Debug for FixedObject {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("FixedObject").field("pose", &self.pose).finish_non_exhaustive()
+        f.debug_struct("FixedObject")
+            .field("pose", &self.pose)
+            .finish_non_exhaustive()
     }
 }
 
 impl FixedObject {
+    /// The object's convex pieces as one compound collider (shared with `object`, not copied),
+    /// at `pose` (body → world).
+    ///
+    /// The default for sitting imagination: the agent meets the same collision model the
+    /// stable poses came from (as the authors' PyBullet agent met the V-HACD pieces), and a
+    /// compound of a few dozen convex pieces gives a few contact points per piece where a
+    /// trimesh gives one manifold per touched triangle; with the multibody agent every contact
+    /// point costs a solve against its mass matrix (measured on chair_0891: most of the time).
+    pub fn from_rigid(object: &crate::shape::RigidObject, pose: &Pose) -> Result<FixedObject> {
+        if !(pose.translation.is_finite() && pose.rotation.is_finite()) {
+            return Err(invalid_param("object pose is not finite"));
+        }
+        Ok(FixedObject {
+            shape: object.shape().clone(),
+            points: std::sync::Arc::new(object.support_points().to_vec()),
+            pose: *pose,
+        })
+    }
+
     /// Validates `mesh` (non-empty, finite, indices in range; metres, object frame) and builds
-    /// its collider shape, to be placed at `pose` (body → world).
+    /// a trimesh collider, to be placed at `pose` (body → world). Built with
+    /// `TriMeshFlags::FIX_INTERNAL_EDGES` (which also merges duplicate vertices and computes
+    /// pseudo-normals, but does not assume outward orientation), so open and noisy scans are
+    /// safe.
     pub fn new(mesh: &TriMeshData, pose: &Pose) -> Result<FixedObject> {
         mesh.validate("object mesh")?;
         if !(pose.translation.is_finite() && pose.rotation.is_finite()) {
@@ -55,15 +86,44 @@ impl FixedObject {
         }
         let vertices: Vec<Vector> = mesh.vertices.iter().map(|v| to_sim(*v)).collect();
         let faces = mesh.faces.clone();
-        let built = catch_unwind(AssertUnwindSafe(move || {
+        let built = catch_quietly(move || {
             SharedShape::trimesh_with_flags(vertices, faces, TriMeshFlags::FIX_INTERNAL_EDGES)
-        }));
+        });
         let shape = match built {
-            Ok(Ok(s)) => s,
-            Ok(Err(e)) => return Err(invalid_mesh(format!("object mesh cannot be a trimesh collider: {e}"))),
-            Err(_) => return Err(invalid_mesh("object mesh cannot be a trimesh collider (the builder panicked)")),
+            Some(Ok(s)) => s,
+            Some(Err(e)) => {
+                return Err(invalid_mesh(format!(
+                    "object mesh cannot be a trimesh collider: {e}"
+                )))
+            }
+            None => {
+                return Err(invalid_mesh(
+                    "object mesh cannot be a trimesh collider (the builder panicked)",
+                ))
+            }
         };
-        Ok(FixedObject { shape, pose: *pose })
+        Ok(FixedObject {
+            shape,
+            points: std::sync::Arc::new(mesh.vertices.clone()),
+            pose: *pose,
+        })
+    }
+
+    /// The same collider shape (shared, not rebuilt) at another world pose.
+    pub fn placed(&self, pose: &Pose) -> Result<FixedObject> {
+        if !(pose.translation.is_finite() && pose.rotation.is_finite()) {
+            return Err(invalid_param("object pose is not finite"));
+        }
+        Ok(FixedObject {
+            shape: self.shape.clone(),
+            points: self.points.clone(),
+            pose: *pose,
+        })
+    }
+
+    /// Points whose convex hull contains the collider, object frame, metres.
+    pub fn points(&self) -> &[crate::math::Vec3] {
+        &self.points
     }
 
     /// The object's world pose.
@@ -75,14 +135,19 @@ impl FixedObject {
     pub fn insert(&self, world: &mut PhysicsWorld) -> ColliderHandle {
         let body = world.insert_body(RigidBodyBuilder::fixed().pose(sim_pose(&self.pose)));
         world.insert_collider(
-            ColliderBuilder::new(self.shape.clone()).friction(OBJECT_FRICTION as f32).restitution(0.0),
+            ColliderBuilder::new(self.shape.clone())
+                .friction(OBJECT_FRICTION as f32)
+                .restitution(0.0),
             Some(body),
         )
     }
 }
 
 fn sim_pose(p: &Pose) -> rapier3d::math::Pose {
-    rapier3d::math::Pose::from_parts(to_sim(p.translation), Rotation::from_mat3(&mat_to_sim(p.rotation)).normalize())
+    rapier3d::math::Pose::from_parts(
+        to_sim(p.translation),
+        Rotation::from_mat3(&mat_to_sim(p.rotation)).normalize(),
+    )
 }
 
 /// Parameters of one sitting drop.
@@ -114,11 +179,20 @@ pub struct SittingDropParams {
 
 impl Default for SittingDropParams {
     fn default() -> Self {
-        // The authors ran 500 steps at 240 Hz (2.1 s); 4 s leaves room for slow slumps.
+        // The authors judged every drop after 500 steps at 240 Hz (2.1 s). A sitting agent keeps
+        // creeping (arms swinging, the pelvis sliding millimetres on a slanted seat) long after
+        // it has found its pose: measured on the calibration chairs, most correct-looking
+        // sittings were still "unsettled" at 4 s, so the drop is judged at 2.5 s whether it
+        // settled or not, and the settle rule only ends a drop early.
         SittingDropParams {
             dt: 1.0 / 60.0,
             substeps: 4,
-            settle: SettleParams { speed: 0.05, displacement: 0.003, window: 0.25, max_time: 4.0 },
+            settle: SettleParams {
+                speed: 0.05,
+                displacement: 0.003,
+                window: 0.25,
+                max_time: 2.5,
+            },
             contact_distance: 0.02,
         }
     }
@@ -128,13 +202,22 @@ impl SittingDropParams {
     /// Checks every range; errors name the parameter.
     pub fn validate(&self) -> Result<()> {
         if !(self.dt > 1e-5 && self.dt <= 0.05) {
-            return Err(invalid_param(format!("dt must be in (1e-5, 0.05] s, got {}", self.dt)));
+            return Err(invalid_param(format!(
+                "dt must be in (1e-5, 0.05] s, got {}",
+                self.dt
+            )));
         }
         if !(1..=64).contains(&self.substeps) {
-            return Err(invalid_param(format!("substeps must be in [1, 64], got {}", self.substeps)));
+            return Err(invalid_param(format!(
+                "substeps must be in [1, 64], got {}",
+                self.substeps
+            )));
         }
         if !(0.0..=0.1).contains(&self.contact_distance) {
-            return Err(invalid_param(format!("contact_distance must be in [0, 0.1] m, got {}", self.contact_distance)));
+            return Err(invalid_param(format!(
+                "contact_distance must be in [0, 0.1] m, got {}",
+                self.contact_distance
+            )));
         }
         self.settle.validate()
     }
@@ -154,6 +237,11 @@ pub struct SittingOutcome {
     /// Final contacts of each link with the object only (not the ground): manifold points with
     /// signed distance at most [`SittingDropParams::contact_distance`].
     pub contacts: LinkContacts,
+    /// World height of the lowest point of the pelvis sphere at the end, metres (0 for a
+    /// failed drop).
+    pub pelvis_bottom: f64,
+    /// The drop stopped because the pelvis, chest or head touched the floor (z = 0).
+    pub fell: bool,
     /// The simulation panicked or produced a non-finite state.
     pub failed: bool,
 }
@@ -166,13 +254,18 @@ impl SittingOutcome {
             joint_angles: Configuration::ZERO,
             link_poses: Vec::new(),
             contacts: LinkContacts::default(),
+            pelvis_bottom: 0.0,
+            fell: false,
             failed: true,
         }
     }
 
     /// The final pose of one link, if the drop did not fail.
     pub fn link_pose(&self, name: LinkName) -> Option<Pose> {
-        self.link_poses.iter().find(|(n, _)| *n == name).map(|(_, p)| *p)
+        self.link_poses
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, p)| *p)
     }
 }
 
@@ -213,26 +306,47 @@ pub fn sitting_drop(
     pelvis_start: &Pose,
     params: &SittingDropParams,
 ) -> Result<SittingOutcome> {
+    drop_onto(
+        &FixedObject::new(object, object_pose)?,
+        spec,
+        pelvis_start,
+        params,
+    )
+}
+
+/// [`sitting_drop`] onto an already built [`FixedObject`], so that many drops share one
+/// collider (building a trimesh's BVH costs more than a short drop on a small mesh).
+pub fn drop_onto(
+    object: &FixedObject,
+    spec: &AgentSpec,
+    pelvis_start: &Pose,
+    params: &SittingDropParams,
+) -> Result<SittingOutcome> {
     params.validate()?;
     if !(pelvis_start.translation.is_finite() && pelvis_start.rotation.is_finite()) {
         return Err(invalid_param("pelvis start pose is not finite"));
     }
     if !(spec.scale.is_finite() && spec.scale > 0.0) {
-        return Err(invalid_param(format!("agent scale must be positive, got {}", spec.scale)));
+        return Err(invalid_param(format!(
+            "agent scale must be positive, got {}",
+            spec.scale
+        )));
     }
-    let fixed = FixedObject::new(object, object_pose)?;
     let mut steps_done = 0u32;
-    let run = catch_unwind(AssertUnwindSafe(|| simulate(&fixed, spec, pelvis_start, params, &mut steps_done)));
+    let run = catch_quietly(|| simulate(object, spec, pelvis_start, params, &mut steps_done));
     Ok(match run {
-        Ok(Some(outcome)) => outcome,
-        Ok(None) | Err(_) => SittingOutcome::failed(steps_done),
+        Some(Some(outcome)) => outcome,
+        Some(None) | None => SittingOutcome::failed(steps_done),
     })
 }
 
 fn bounding_radius(shape: &LinkShape) -> f64 {
     match *shape {
         LinkShape::Ball { radius } => radius,
-        LinkShape::Capsule { half_length, radius } => half_length + radius,
+        LinkShape::Capsule {
+            half_length,
+            radius,
+        } => half_length + radius,
     }
 }
 
@@ -246,14 +360,27 @@ fn simulate(
 ) -> Option<SittingOutcome> {
     let mut world = new_world(params);
     let collider = object.insert(&mut world);
-    let rag = Ragdoll::build(&mut world, spec, pelvis_start, &Configuration::pre_sitting());
+    let rag = Ragdoll::build(
+        &mut world,
+        spec,
+        pelvis_start,
+        &Configuration::pre_sitting(),
+    );
     let mut monitors: Vec<SettleMonitor> = spec
         .links
         .iter()
-        .map(|l| SettleMonitor::new(&params.settle, l.center, bounding_radius(&l.shape), params.dt))
+        .map(|l| {
+            SettleMonitor::new(
+                &params.settle,
+                l.center,
+                bounding_radius(&l.shape),
+                params.dt,
+            )
+        })
         .collect();
     let max_steps = (params.settle.max_time / params.dt).ceil() as u32;
     let mut settled = false;
+    let mut fell = false;
     while *steps_done < max_steps {
         world.step();
         *steps_done += 1;
@@ -264,11 +391,25 @@ fn simulate(
                 return None;
             }
             let rb = &world.bodies[rag.body(*name)];
-            let quiet = monitor.update(pose, from_sim(rb.linvel()), from_sim(rb.angvel()));
+            let v = from_sim(rb.linvel());
+            // Nothing in a drop of a few metres moves this fast: the state is blowing up, and
+            // rapier's solver panics on the NaNs a few steps later.
+            if !(v.length() < MAX_LINK_SPEED) {
+                return None;
+            }
+            let quiet = monitor.update(pose, v, from_sim(rb.angvel()));
             all_quiet &= quiet;
         }
         if all_quiet {
             settled = true;
+            break;
+        }
+        // A torso lying on the floor cannot end up sitting on the object: stop early (most
+        // failing drops end this way, and they would otherwise run to the time cap).
+        fell = TORSO
+            .iter()
+            .any(|&n| rag.link_center(&world, n).z - spec.link(n).shape.radius() < FLOOR_TOUCH);
+        if fell {
             break;
         }
     }
@@ -276,7 +417,11 @@ fn simulate(
     if joint_angles.angles.iter().any(|a| !a.is_finite()) {
         return None;
     }
+    let pelvis = spec.link(LinkName::Pelvis);
+    let pelvis_bottom = rag.link_center(&world, LinkName::Pelvis).z - pelvis.shape.radius();
     Some(SittingOutcome {
+        fell,
+        pelvis_bottom,
         settled,
         steps: *steps_done,
         joint_angles,

@@ -5,7 +5,7 @@
 //! is independent (its own [`PhysicsWorld`]), so the grid runs in parallel with rayon and the
 //! result does not depend on the number of threads or their scheduling.
 
-use std::panic::{catch_unwind, AssertUnwindSafe};
+use crate::guard::catch_quietly;
 
 use rand_chacha::rand_core::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -88,34 +88,76 @@ impl StablePoseParams {
     /// Checks every range; errors name the parameter.
     pub fn validate(&self) -> Result<()> {
         let check = |ok: bool, msg: String| if ok { Ok(()) } else { Err(invalid_param(msg)) };
-        check((1..=360).contains(&self.n_pitch), format!("n_pitch must be in [1, 360], got {}", self.n_pitch))?;
-        check((1..=360).contains(&self.n_roll), format!("n_roll must be in [1, 360], got {}", self.n_roll))?;
-        check(self.dt > 1e-5 && self.dt <= 0.05, format!("dt must be in (1e-5, 0.05] s, got {}", self.dt))?;
-        check((1..=64).contains(&self.substeps), format!("substeps must be in [1, 64], got {}", self.substeps))?;
-        check(self.friction >= 0.0 && self.friction <= 10.0, format!("friction must be in [0, 10], got {}", self.friction))?;
-        check((0.0..=1.0).contains(&self.restitution), format!("restitution must be in [0, 1], got {}", self.restitution))?;
+        check(
+            (1..=360).contains(&self.n_pitch),
+            format!("n_pitch must be in [1, 360], got {}", self.n_pitch),
+        )?;
+        check(
+            (1..=360).contains(&self.n_roll),
+            format!("n_roll must be in [1, 360], got {}", self.n_roll),
+        )?;
+        check(
+            self.dt > 1e-5 && self.dt <= 0.05,
+            format!("dt must be in (1e-5, 0.05] s, got {}", self.dt),
+        )?;
+        check(
+            (1..=64).contains(&self.substeps),
+            format!("substeps must be in [1, 64], got {}", self.substeps),
+        )?;
+        check(
+            self.friction >= 0.0 && self.friction <= 10.0,
+            format!("friction must be in [0, 10], got {}", self.friction),
+        )?;
+        check(
+            (0.0..=1.0).contains(&self.restitution),
+            format!("restitution must be in [0, 1], got {}", self.restitution),
+        )?;
         check(
             self.drop_clearance >= 0.0 && self.drop_clearance <= 10.0,
-            format!("drop_clearance must be in [0, 10] m, got {}", self.drop_clearance),
+            format!(
+                "drop_clearance must be in [0, 10] m, got {}",
+                self.drop_clearance
+            ),
         )?;
         check(
             (0.0..=0.5).contains(&self.perturbation),
-            format!("perturbation must be in [0, 0.5] (fraction of g), got {}", self.perturbation),
+            format!(
+                "perturbation must be in [0, 0.5] (fraction of g), got {}",
+                self.perturbation
+            ),
         )?;
         check(
             self.perturbation_time >= 0.0 && self.perturbation_time < self.settle.max_time,
-            format!("perturbation_time must be in [0, max_time), got {}", self.perturbation_time),
+            format!(
+                "perturbation_time must be in [0, max_time), got {}",
+                self.perturbation_time
+            ),
         )?;
         check(
             self.equivalence.max_angle > 0.0 && self.equivalence.max_angle < std::f64::consts::PI,
-            format!("max_angle must be in (0, π), got {}", self.equivalence.max_angle),
+            format!(
+                "max_angle must be in (0, π), got {}",
+                self.equivalence.max_angle
+            ),
         )?;
-        check(self.equivalence.max_height > 0.0, format!("max_height must be positive, got {}", self.equivalence.max_height))?;
+        check(
+            self.equivalence.max_height > 0.0,
+            format!(
+                "max_height must be positive, got {}",
+                self.equivalence.max_height
+            ),
+        )?;
         check(
             self.angular_damping >= 0.0 && self.angular_damping <= 100.0,
-            format!("angular_damping must be in [0, 100] 1/s, got {}", self.angular_damping),
+            format!(
+                "angular_damping must be in [0, 100] 1/s, got {}",
+                self.angular_damping
+            ),
         )?;
-        check(self.threads <= 1024, format!("threads must be at most 1024, got {}", self.threads))?;
+        check(
+            self.threads <= 1024,
+            format!("threads must be at most 1024, got {}", self.threads),
+        )?;
         self.settle.validate()
     }
 
@@ -202,7 +244,12 @@ fn perturbation_direction(seed: u64, drop_index: usize) -> f64 {
 
 /// Simulates one drop of `object` released at `orientation` (its lowest point `drop_clearance`
 /// above the plane); `drop_index` selects the seeded perturbation direction.
-pub fn drop_once(object: &RigidObject, orientation: Mat3, params: &StablePoseParams, drop_index: usize) -> DropOutcome {
+pub fn drop_once(
+    object: &RigidObject,
+    orientation: Mat3,
+    params: &StablePoseParams,
+    drop_index: usize,
+) -> DropOutcome {
     let (pitch, roll) = {
         let (_, b, g) = zyx_angles(&orientation);
         (b, g)
@@ -216,17 +263,32 @@ pub fn drop_once(object: &RigidObject, orientation: Mat3, params: &StablePosePar
         coset: None,
         failed: true,
     };
-    let run = catch_unwind(AssertUnwindSafe(|| simulate_drop(object, orientation, params, drop_index)));
+    let run = catch_quietly(|| simulate_drop(object, orientation, params, drop_index));
     match run {
-        Ok((pose, settled, steps)) if pose.translation.is_finite() && pose.rotation.is_finite() => {
-            DropOutcome { pitch, roll, pose, settled, steps, coset: None, failed: false }
+        Some((pose, settled, steps))
+            if pose.translation.is_finite() && pose.rotation.is_finite() =>
+        {
+            DropOutcome {
+                pitch,
+                roll,
+                pose,
+                settled,
+                steps,
+                coset: None,
+                failed: false,
+            }
         }
-        Ok((_, _, steps)) => failed(steps),
-        Err(_) => failed(0),
+        Some((_, _, steps)) => failed(steps),
+        None => failed(0),
     }
 }
 
-fn simulate_drop(object: &RigidObject, orientation: Mat3, params: &StablePoseParams, drop_index: usize) -> (Pose, bool, u32) {
+fn simulate_drop(
+    object: &RigidObject,
+    orientation: Mat3,
+    params: &StablePoseParams,
+    drop_index: usize,
+) -> (Pose, bool, u32) {
     let mut world = PhysicsWorld::new();
     world.integration_parameters.dt = params.dt as f32;
     world.integration_parameters.num_solver_iterations = params.substeps;
@@ -246,7 +308,11 @@ fn simulate_drop(object: &RigidObject, orientation: Mat3, params: &StablePosePar
         // tilt and topples a hexagonal prism standing on its end (measured); box–polyhedron
         // contacts clip the whole face.
         ColliderBuilder::cuboid(GROUND_HALF_WIDTH, GROUND_HALF_WIDTH, GROUND_HALF_THICKNESS)
-            .translation(rapier3d::math::Vector::new(0.0, 0.0, -GROUND_HALF_THICKNESS))
+            .translation(rapier3d::math::Vector::new(
+                0.0,
+                0.0,
+                -GROUND_HALF_THICKNESS,
+            ))
             .friction(params.friction as f32)
             .restitution(params.restitution as f32),
         Some(ground),
@@ -260,7 +326,10 @@ fn simulate_drop(object: &RigidObject, orientation: Mat3, params: &StablePosePar
     let start = Vec3::new(0.0, 0.0, params.drop_clearance - lowest);
     let body = world.insert_body(
         RigidBodyBuilder::dynamic()
-            .pose(rapier3d::math::Pose::from_parts(to_sim(start), Rotation::from_mat3(&mat_to_sim(orientation)).normalize()))
+            .pose(rapier3d::math::Pose::from_parts(
+                to_sim(start),
+                Rotation::from_mat3(&mat_to_sim(orientation)).normalize(),
+            ))
             // Our own settle criterion decides when to stop; rapier's sleeping would freeze a
             // slow topple through a balance point.
             .can_sleep(false)
@@ -279,13 +348,22 @@ fn simulate_drop(object: &RigidObject, orientation: Mat3, params: &StablePosePar
     let tilted = Vec3::new(push * heading.cos(), push * heading.sin(), -GRAVITY);
     let straight = Vec3::new(0.0, 0.0, -GRAVITY);
 
-    let mut monitor = SettleMonitor::new(&params.settle, object.mass().center_of_mass, object.radius(), params.dt);
+    let mut monitor = SettleMonitor::new(
+        &params.settle,
+        object.mass().center_of_mass,
+        object.radius(),
+        params.dt,
+    );
     let max_steps = (params.settle.max_time / params.dt).ceil() as u32;
     let perturbed_steps = (params.perturbation_time / params.dt).round() as u32;
     let mut settled = false;
     let mut steps = 0;
     while steps < max_steps {
-        world.gravity = to_sim(if steps < perturbed_steps { tilted } else { straight });
+        world.gravity = to_sim(if steps < perturbed_steps {
+            tilted
+        } else {
+            straight
+        });
         world.step();
         steps += 1;
         let rb = &world.bodies[body];
@@ -308,7 +386,11 @@ fn sim_pose(p: &rapier3d::math::Pose) -> Pose {
 
 /// Greedy grouping of settled drops into cosets, in drop order: a drop joins the first coset
 /// whose founding pose it is equivalent to, or founds a new one. Fills each drop's `coset`.
-pub fn group_into_cosets(drops: &mut [DropOutcome], object: &RigidObject, eq: &Equivalence) -> Vec<StablePose> {
+pub fn group_into_cosets(
+    drops: &mut [DropOutcome],
+    object: &RigidObject,
+    eq: &Equivalence,
+) -> Vec<StablePose> {
     let com = object.mass().center_of_mass;
     let mut poses: Vec<StablePose> = Vec::new();
     for d in drops.iter_mut() {
@@ -343,7 +425,11 @@ pub fn group_into_cosets(drops: &mut [DropOutcome], object: &RigidObject, eq: &E
     let total_weight: f64 = poses.iter().map(|p| p.uniform_probability).sum();
     for p in &mut poses {
         p.probability = p.count as f64 / total.max(1) as f64;
-        p.uniform_probability /= if total_weight > 0.0 { total_weight } else { 1.0 };
+        p.uniform_probability /= if total_weight > 0.0 {
+            total_weight
+        } else {
+            1.0
+        };
     }
     // Most probable first; the permutation is applied to the drops' coset indices too.
     let mut order: Vec<usize> = (0..poses.len()).collect();
@@ -361,7 +447,10 @@ pub fn group_into_cosets(drops: &mut [DropOutcome], object: &RigidObject, eq: &E
 }
 
 /// Runs the whole drop grid in parallel and groups the resting poses into cosets.
-pub fn imagine_stable_poses(object: &RigidObject, params: &StablePoseParams) -> Result<StablePoseSet> {
+pub fn imagine_stable_poses(
+    object: &RigidObject,
+    params: &StablePoseParams,
+) -> Result<StablePoseSet> {
     params.validate()?;
     let orientations = params.drop_orientations();
     let run = || -> Vec<DropOutcome> {
@@ -386,7 +475,9 @@ pub fn imagine_stable_poses(object: &RigidObject, params: &StablePoseParams) -> 
         d.roll = g;
     }
     if drops.iter().all(|d| d.failed) {
-        return Err(EngineError::Simulation("every drop failed (non-finite state or panic)".into()));
+        return Err(EngineError::Simulation(
+            "every drop failed (non-finite state or panic)".into(),
+        ));
     }
     if !drops.iter().any(|d| d.settled) {
         return Err(EngineError::Simulation(format!(

@@ -14,6 +14,7 @@ from .errors import ChairprepError, InputError, MeshError, SimulationError
 from .imagination import StablePose, StablePoseResult, imagine_stable_poses
 from .mesh import MassProperties, Mesh, load_mesh, mass_properties
 from .poses import equivalent, perceptible_difference, rzyx, yaw_free, zyx_angles
+from .sitting import Imagination, SittingPose, imagine
 
 __version__ = _engine.__version__
 
@@ -30,6 +31,9 @@ __all__ = [
     "StablePose",
     "StablePoseResult",
     "imagine_stable_poses",
+    "imagine",
+    "Imagination",
+    "SittingPose",
     "perceptible_difference",
     "equivalent",
     "rzyx",

@@ -46,6 +46,53 @@ def _cmd_stable_poses(args) -> int:
     return 0
 
 
+def _cmd_imagine(args) -> int:
+    from . import imagine
+
+    mesh = _load(args.mesh, args.density, args.scale)
+    bar = None
+    if not args.quiet:
+        from tqdm import tqdm
+
+        bar = tqdm(total=0, unit="drop", desc="sitting drops", file=sys.stderr, leave=False)
+
+    def progress(done: int, total: int) -> None:
+        if bar is not None:
+            bar.total = total
+            bar.n = done
+            bar.refresh()
+
+    try:
+        im = imagine(mesh, seed=args.seed, n_yaw=args.n_yaw, n_positions=args.n_positions,
+                     collider=args.collider, threads=args.threads, progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    t = im.timings
+    print(f"{mesh.name}: {'a chair' if im.is_chair else 'not a chair'} "
+          f"({len(im.stable_poses)} stable poses, {len(im.trials['J'])} sitting drops, agent {im.agent_height:.2f} m; "
+          f"stable {t['stable']:.2f} s, sitting {t['sitting']:.2f} s, total {t['total']:.2f} s)")
+    print(f"{'#':>3} {'prob':>6} {'N_s':>4}  N per object yaw (0, 45, ... deg)")
+    for i, (p, ns, per) in enumerate(zip(im.stable_poses, im.correct_sittings, im.correct_per_orientation)):
+        mark = "  <- functional pose" if i == im.functional_index else ""
+        print(f"{i:>3} {p.probability:6.3f} {int(ns):4d}  {' '.join(str(int(k)) for k in per)}{mark}")
+    if im.sitting_poses:
+        print("sitting poses (world, object in the functional pose):")
+        for s in im.sitting_poses:
+            x, y, z = s.position
+            print(f"  at ({x:.3f}, {y:.3f}, {z:.3f}) m facing {np.degrees(s.yaw):7.1f} deg  "
+                  f"N={s.correct_sittings} mean SS={s.mean_score:.2f}")
+    if args.json:
+        Path(args.json).write_text(im.to_json(indent=2))
+        print(f"wrote {args.json}")
+    if args.figure:
+        from .figures import imagination_figure
+
+        imagination_figure(im, args.figure)
+        print(f"wrote {args.figure}")
+    return 0
+
+
 def _cmd_examples(args) -> int:
     from .objects import EXAMPLES
 
@@ -79,6 +126,25 @@ def build_parser() -> argparse.ArgumentParser:
                     help="convex pieces for the collision model (default auto)")
     sp.add_argument("--threads", type=int, default=0, help="worker threads, 0 = all cores")
     sp.set_defaults(func=_cmd_stable_poses)
+
+    im = sub.add_parser("imagine", help="imagine sitting on an object: is it a chair, which pose is upright",
+                        description="Stable-pose imagination, then sitting imagination in every stable pose: "
+                                    "the verdict (chair or not), the functional pose and the sitting poses. "
+                                    "Poses as in stable-poses; sitting poses in the world with the object in "
+                                    "its functional pose.")
+    im.add_argument("mesh", help="mesh file (metres) or example:NAME")
+    im.add_argument("--json", metavar="OUT", help="write the report as JSON to OUT")
+    im.add_argument("--figure", metavar="OUT.png", help="draw every stable pose with its best sitting")
+    im.add_argument("--seed", type=int, default=0, help="stable-pose seed (default 0)")
+    im.add_argument("--n-yaw", type=int, default=8, help="object yaw orientations per stable pose (default 8)")
+    im.add_argument("--n-positions", type=int, default=6, help="agent drop positions per orientation (default 6)")
+    im.add_argument("--collider", default="pieces", choices=["pieces", "mesh"],
+                    help="the object as the agent meets it: convex pieces (default) or triangle mesh")
+    im.add_argument("--density", type=float, default=600.0, help="kg/m³ (default 600)")
+    im.add_argument("--scale", type=float, default=1.0, help="multiply the mesh's coordinates")
+    im.add_argument("--threads", type=int, default=0, help="worker threads, 0 = all cores")
+    im.add_argument("--quiet", action="store_true", help="no progress bar")
+    im.set_defaults(func=_cmd_imagine)
 
     ex = sub.add_parser("examples", help="list the built-in example objects")
     ex.set_defaults(func=_cmd_examples)

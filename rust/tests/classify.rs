@@ -4,11 +4,12 @@
 
 mod common;
 
-use common::add_box;
 use chairprep_engine::classify::{imagine_sitting, SittingImaginationParams};
 use chairprep_engine::pose::Pose;
 use chairprep_engine::shape::{MassProps, RigidObject, TriMeshData};
+use chairprep_engine::sitting::FixedObject;
 use chairprep_engine::stable::{imagine_stable_poses, StablePoseParams};
+use common::add_box;
 
 fn boxes(parts: &[([f64; 3], [f64; 3])]) -> (TriMeshData, Vec<TriMeshData>) {
     let mut whole = TriMeshData::default();
@@ -22,30 +23,53 @@ fn boxes(parts: &[([f64; 3], [f64; 3])]) -> (TriMeshData, Vec<TriMeshData>) {
     (whole, pieces)
 }
 
-/// Stable poses of an object made of touching boxes (its pieces), most probable first.
-fn stable_poses(whole: &TriMeshData, pieces: Vec<TriMeshData>) -> Vec<Pose> {
+/// The object made of touching boxes (its convex pieces) as the agent meets it, and its stable
+/// poses, most probable first.
+fn stable_poses(whole: &TriMeshData, pieces: Vec<TriMeshData>) -> (FixedObject, Vec<Pose>) {
     let mass = MassProps::from_closed_mesh(whole, 600.0).unwrap();
     let object = RigidObject::new(pieces, mass).unwrap();
     let set = imagine_stable_poses(&object, &StablePoseParams::default()).unwrap();
-    set.poses.iter().map(|p| p.pose).collect()
+    (
+        FixedObject::from_rigid(&object, &Pose::IDENTITY).unwrap(),
+        set.poses.iter().map(|p| p.pose).collect(),
+    )
 }
 
 #[test]
 fn a_chair_is_a_chair_and_sits_upright() {
     // Seat block 0.3 × 0.3 m, top at 0.28 m; back 0.03 m thick, 0.3 m tall, at −x.
-    let (whole, pieces) = boxes(&[([-0.15, -0.15, 0.0], [0.15, 0.15, 0.28]), ([-0.15, -0.15, 0.28], [-0.12, 0.15, 0.58])]);
-    let poses = stable_poses(&whole, pieces);
+    let (whole, pieces) = boxes(&[
+        ([-0.15, -0.15, 0.0], [0.15, 0.15, 0.28]),
+        ([-0.15, -0.15, 0.28], [-0.12, 0.15, 0.58]),
+    ]);
+    let (object, poses) = stable_poses(&whole, pieces);
     let t = std::time::Instant::now();
-    let r = imagine_sitting(&whole, &poses, &SittingImaginationParams::default()).unwrap();
-    eprintln!("chair: {} stable poses, {} drops in {:?}", poses.len(), r.trials.len(), t.elapsed());
+    let r = imagine_sitting(&object, &poses, &SittingImaginationParams::default()).unwrap();
+    eprintln!(
+        "chair: {} stable poses, {} drops in {:?}",
+        poses.len(),
+        r.trials.len(),
+        t.elapsed()
+    );
     for (i, p) in r.poses.iter().enumerate() {
-        eprintln!("  pose {i}: up {:.2?} N_s {} N per yaw {:?}", poses[i].rotation.row(2), p.n_total,
-            p.orientations.iter().map(|o| o.n_correct).collect::<Vec<_>>());
+        eprintln!(
+            "  pose {i}: up {:.2?} N_s {} N per yaw {:?}",
+            poses[i].rotation.row(2),
+            p.n_total,
+            p.orientations
+                .iter()
+                .map(|o| o.n_correct)
+                .collect::<Vec<_>>()
+        );
     }
     assert!(r.is_chair, "a chair was not recognised");
     let f = r.functional.unwrap();
     // Upright: the object's own z axis points up in the functional pose.
-    assert!(poses[f].rotation.row(2).z > 0.99, "functional pose is not upright: {:?}", poses[f].rotation.row(2));
+    assert!(
+        poses[f].rotation.row(2).z > 0.99,
+        "functional pose is not upright: {:?}",
+        poses[f].rotation.row(2)
+    );
     // Sitting positions lie over the seat (object frame: |x|, |y| < 0.15, above the seat top).
     for o in r.poses[f].orientations.iter().filter(|o| o.n_correct > 0) {
         let p = o.position.unwrap();
@@ -60,9 +84,12 @@ fn a_table_block_and_a_backless_bench_are_not_chairs() {
         ("bench", vec![([-0.4, -0.15, 0.0], [0.4, 0.15, 0.28])]),
     ] {
         let (whole, pieces) = boxes(&parts);
-        let poses = stable_poses(&whole, pieces);
-        let r = imagine_sitting(&whole, &poses, &SittingImaginationParams::default()).unwrap();
-        eprintln!("{name}: N_s per pose {:?}", r.poses.iter().map(|p| p.n_total).collect::<Vec<_>>());
+        let (object, poses) = stable_poses(&whole, pieces);
+        let r = imagine_sitting(&object, &poses, &SittingImaginationParams::default()).unwrap();
+        eprintln!(
+            "{name}: N_s per pose {:?}",
+            r.poses.iter().map(|p| p.n_total).collect::<Vec<_>>()
+        );
         assert!(!r.is_chair, "{name} was taken for a chair");
     }
 }
@@ -70,7 +97,13 @@ fn a_table_block_and_a_backless_bench_are_not_chairs() {
 #[test]
 fn bad_input_is_an_error() {
     let (whole, _) = boxes(&[([0.0; 3], [0.3, 0.3, 0.3])]);
-    assert!(imagine_sitting(&whole, &[], &SittingImaginationParams::default()).is_err());
-    let p = SittingImaginationParams { n_yaw: 0, ..Default::default() };
-    assert!(imagine_sitting(&whole, &[Pose::IDENTITY], &p).is_err());
+    let object = FixedObject::new(&whole, &Pose::IDENTITY).unwrap();
+    assert!(imagine_sitting(&object, &[], &SittingImaginationParams::default()).is_err());
+    let p = SittingImaginationParams {
+        n_yaw: 0,
+        ..Default::default()
+    };
+    assert!(imagine_sitting(&object, &[Pose::IDENTITY], &p).is_err());
+    let nan = Pose::new(Pose::IDENTITY.rotation, chairprep_engine::math::Vec3::NAN);
+    assert!(imagine_sitting(&object, &[nan], &SittingImaginationParams::default()).is_err());
 }

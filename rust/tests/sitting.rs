@@ -8,10 +8,13 @@ use std::f64::consts::PI;
 use std::time::Instant;
 
 use chairprep_engine::agent::{
-    scale_for_object, AgentSpec, Configuration, LinkContact, LinkContacts, LinkName, REFERENCE_HEIGHT,
+    scale_for_object, AgentSpec, Configuration, LinkContact, LinkContacts, LinkName,
+    REFERENCE_HEIGHT,
 };
 use chairprep_engine::math::{Mat3, Vec3};
-use chairprep_engine::sam::{contact_score, evaluate, heights, joint_score, link_score, symmetry, SamParams, SamResult};
+use chairprep_engine::sam::{
+    contact_score, evaluate, heights, joint_score, link_score, symmetry, SamParams, SamResult,
+};
 use chairprep_engine::sitting::{sitting_drop, FixedObject, SittingDropParams, SittingOutcome};
 use chairprep_engine::{EngineError, Pose, TriMeshData};
 
@@ -20,7 +23,10 @@ use chairprep_engine::{EngineError, Pose, TriMeshData};
 fn contacts(list: &[(LinkName, usize, f64)]) -> LinkContacts {
     let mut c = LinkContacts::default();
     for &(n, count, h) in list {
-        c.links[n.index()] = LinkContact { count, mean_height: h };
+        c.links[n.index()] = LinkContact {
+            count,
+            mean_height: h,
+        };
     }
     c
 }
@@ -29,12 +35,15 @@ fn contacts(list: &[(LinkName, usize, f64)]) -> LinkContacts {
 fn synthetic(q: Configuration, c: LinkContacts) -> SittingOutcome {
     let spec = AgentSpec::reference().scaled(0.125);
     let pelvis = Pose::new(Mat3::IDENTITY, Vec3::new(0.0, 0.0, 0.3));
+    let pl = spec.link(LinkName::Pelvis);
     SittingOutcome {
         settled: true,
         steps: 100,
         joint_angles: q,
         link_poses: spec.forward_kinematics(&pelvis, &q),
         contacts: c,
+        pelvis_bottom: pelvis.translation.z + pl.center.z - pl.shape.radius(),
+        fell: false,
         failed: false,
     }
 }
@@ -107,14 +116,27 @@ fn contact_arithmetic_follows_the_paper() {
         ]),
     );
     let c = contact_score(&o);
-    assert_eq!((c.upper, c.pelvis, c.left_thigh, c.right_thigh, c.total), (3.0, 3.0, 2.0, 1.0, 9.0));
+    assert_eq!(
+        (c.upper, c.pelvis, c.left_thigh, c.right_thigh, c.total),
+        (3.0, 3.0, 2.0, 1.0, 9.0)
+    );
     let (h_t, h_p) = heights(&o);
     assert!((h_t - (2.0 * 0.30 + 0.36) / 3.0).abs() < 1e-12);
     assert_eq!(h_p, 0.28);
+    // A pelvis touching nothing: H_p is its sphere's lowest point, pelvis frame at z = 0.3 plus
+    // the sphere's centre offset (0.28 at unit scale) minus its radius (0.36), at s = 1/8.
+    let mut no_pelvis = o.clone();
+    no_pelvis.contacts.links[LinkName::Pelvis.index()] = LinkContact::default();
+    let (_, h_p) = heights(&no_pelvis);
+    assert!((h_p - (0.3 + (0.28 - 0.36) / 8.0)).abs() < 1e-12, "{h_p}");
     // No head or chest contact: the mean of the upper arms.
     let o = synthetic(
         Configuration::key_sitting(),
-        contacts(&[(LinkName::LeftUpperArm, 3, 0.4), (LinkName::RightUpperArm, 2, 0.4), (LinkName::Pelvis, 1, 0.3)]),
+        contacts(&[
+            (LinkName::LeftUpperArm, 3, 0.4),
+            (LinkName::RightUpperArm, 2, 0.4),
+            (LinkName::Pelvis, 1, 0.3),
+        ]),
     );
     let c = contact_score(&o);
     assert_eq!((c.upper, c.total), (2.5, 3.5));
@@ -127,7 +149,11 @@ fn link_score_of_key_configuration_is_the_thigh_terms_only() {
     let o = synthetic(Configuration::key_sitting(), good_contacts());
     // Pelvis upright (0), chest reclined π/6 exactly on target (0), thighs at 75°: 1 − sin 75°.
     let expected = 2.0 * 0.5 * (1.0 - (5.0 * PI / 12.0).sin());
-    assert!((link_score(&o.link_poses, &p) - expected).abs() < 1e-9, "{}", link_score(&o.link_poses, &p));
+    assert!(
+        (link_score(&o.link_poses, &p) - expected).abs() < 1e-9,
+        "{}",
+        link_score(&o.link_poses, &p)
+    );
     // The same agent turned by 1 rad about z scores the same (chest target follows the heading).
     let spec = AgentSpec::reference().scaled(0.125);
     let turned = spec.forward_kinematics(
@@ -137,7 +163,10 @@ fn link_score_of_key_configuration_is_the_thigh_terms_only() {
     assert!((link_score(&turned, &p) - expected).abs() < 1e-9);
     // Pelvis lying on its back (pitched 90°): the pelvis term is 1, past the band: weight × 3.
     let lying = spec.forward_kinematics(
-        &Pose::new(chairprep_engine::pose::rot_y(-PI / 2.0), Vec3::new(0.0, 0.0, 0.3)),
+        &Pose::new(
+            chairprep_engine::pose::rot_y(-PI / 2.0),
+            Vec3::new(0.0, 0.0, 0.3),
+        ),
         &Configuration::key_sitting(),
     );
     assert!(link_score(&lying, &p) > 3.0);
@@ -165,10 +194,20 @@ fn correct_flips_when_one_criterion_is_violated() {
     let mut o = base.clone();
     o.joint_angles.set("chest_rotz", PI / 6.0 + 1.0);
     check(&o, "joint score J too high");
-    // Not settled.
+    // Not settled: judged anyway by default (as the authors judged at a fixed step count),
+    // rejected when settling is required.
     let mut o = base.clone();
     o.settled = false;
-    check(&o, "not settled");
+    assert!(evaluate(&o, H_AGENT, &p).correct);
+    let strict = SamParams {
+        require_settled: true,
+        ..p.clone()
+    };
+    assert_eq!(evaluate(&o, H_AGENT, &strict).reasons, vec!["not settled"]);
+    // Fell to the floor.
+    let mut o = base.clone();
+    o.fell = true;
+    check(&o, "fell to the floor");
     // No upper-body contact.
     let mut o = base.clone();
     o.contacts.links[LinkName::Chest.index()] = LinkContact::default();
@@ -183,7 +222,13 @@ fn correct_flips_when_one_criterion_is_violated() {
         o.contacts.links[n.index()].mean_height = 0.1;
     }
     let r = evaluate(&o, H_AGENT, &p);
-    assert_eq!(r.reasons, vec!["thigh height H_t out of band", "pelvis height H_p out of band"]);
+    assert_eq!(
+        r.reasons,
+        vec![
+            "thigh height H_t out of band",
+            "pelvis height H_p out of band"
+        ]
+    );
     // Contacts: C = 4: the loosened threshold (C > 3) passes while the
     // legs are symmetric, the full one (4) fails once S ≥ s_strict.
     let few = contacts(&[
@@ -194,7 +239,10 @@ fn correct_flips_when_one_criterion_is_violated() {
     ]);
     let o = synthetic(Configuration::key_sitting(), few);
     assert_eq!(contact_score(&o).total, 4.0);
-    assert!(evaluate(&o, H_AGENT, &p).correct, "C = 4 > loosened 3 with S = 0");
+    assert!(
+        evaluate(&o, H_AGENT, &p).correct,
+        "C = 4 > loosened 3 with S = 0"
+    );
     let mut q = Configuration::key_sitting();
     q.set("left_shoulder_rotz", 0.6);
     let o = synthetic(q, few);
@@ -240,13 +288,27 @@ struct Drop {
 
 /// Drops the agent scaled for `scale_mesh` onto `mesh` (at `object_pose`), pelvis facing +x at
 /// (x, 0, z).
-fn drop(name: &str, mesh: &TriMeshData, object_pose: &Pose, scale_mesh: &TriMeshData, x: f64, z: f64) -> Drop {
+fn drop(
+    name: &str,
+    mesh: &TriMeshData,
+    object_pose: &Pose,
+    scale_mesh: &TriMeshData,
+    x: f64,
+    z: f64,
+) -> Drop {
     let s = scale_for_object(middle_extent(scale_mesh));
     let spec = AgentSpec::reference().scaled(s);
     let h_agent = REFERENCE_HEIGHT * s;
     let pelvis = Pose::new(Mat3::IDENTITY, Vec3::new(x, 0.0, z));
     let t0 = Instant::now();
-    let outcome = sitting_drop(mesh, object_pose, &spec, &pelvis, &SittingDropParams::default()).unwrap();
+    let outcome = sitting_drop(
+        mesh,
+        object_pose,
+        &spec,
+        &pelvis,
+        &SittingDropParams::default(),
+    )
+    .unwrap();
     let seconds = t0.elapsed().as_secs_f64();
     let sam = evaluate(&outcome, h_agent, &SamParams::default());
     eprintln!(
@@ -266,10 +328,17 @@ fn drop(name: &str, mesh: &TriMeshData, object_pose: &Pose, scale_mesh: &TriMesh
     );
     eprintln!(
         "  contacts (count, height) {:?}",
-        outcome.contacts.links.map(|l| (l.count, (l.mean_height * 1e3).round() / 1e3))
+        outcome
+            .contacts
+            .links
+            .map(|l| (l.count, (l.mean_height * 1e3).round() / 1e3))
     );
     eprintln!("  joints {:.2?}", outcome.joint_angles.angles);
-    Drop { outcome, sam, seconds }
+    Drop {
+        outcome,
+        sam,
+        seconds,
+    }
 }
 
 /// Pelvis start height: 0.15 m above the object's top, as the authors dropped.
@@ -286,20 +355,34 @@ fn chair_drop_sits_and_is_deterministic() {
         let x = j as f64 * 0.03;
         let a = drop(&format!("chair, x = {x:.2}"), &c, &Pose::IDENTITY, &c, x, z);
         assert!(!a.outcome.failed);
-        // With the chest hold, the two drops over the seat's middle settle into a correct
-        // sitting (measured J 0.58 / 1.14, L 0.05 / 0.15, C 17 / 8); the front-most one is still
-        // sliding off the seat edge at the 4 s cap.
+        // With the chest hold, the two drops over the seat's middle end in a correct sitting
+        // (measured J 0.58 / 1.14, L 0.05 / 0.15, C 17 / 8; the first settles after 55 steps,
+        // the second is still creeping at the 2.5 s cap, judged there); the front-most one slides
+        // off the seat edge.
         if j < 2 {
-            assert!(a.outcome.settled, "chair drop did not settle");
-            assert!(a.sam.correct, "a chair drop at x = {x} is not a correct sitting: {:?}", a.sam.reasons);
+            assert!(
+                a.sam.correct,
+                "a chair drop at x = {x} is not a correct sitting: {:?}",
+                a.sam.reasons
+            );
         }
-        assert!(a.outcome.contacts.get(LinkName::Pelvis).count > 0, "no pelvis contact with the chair");
         assert!(
-            a.outcome.contacts.get(LinkName::LeftThigh).count + a.outcome.contacts.get(LinkName::RightThigh).count > 0,
+            a.outcome.contacts.get(LinkName::Pelvis).count > 0,
+            "no pelvis contact with the chair"
+        );
+        assert!(
+            a.outcome.contacts.get(LinkName::LeftThigh).count
+                + a.outcome.contacts.get(LinkName::RightThigh).count
+                > 0,
             "no thigh contact with the chair"
         );
         // Everything rests on or above the seat top (0.28 m), within a few mm of solver slop.
-        assert!(a.sam.h_p > 0.27 && a.sam.h_t > 0.27, "{} {}", a.sam.h_p, a.sam.h_t);
+        assert!(
+            a.sam.h_p > 0.27 && a.sam.h_t > 0.27,
+            "{} {}",
+            a.sam.h_p,
+            a.sam.h_t
+        );
         if j == 0 {
             eprintln!("one sitting drop: {:.1} ms", a.seconds * 1e3);
             let b = drop("chair again", &c, &Pose::IDENTITY, &c, x, z);
@@ -314,10 +397,17 @@ fn table_drop_is_not_a_correct_sitting() {
     let t = table();
     let d = drop("table", &t, &Pose::IDENTITY, &t, 0.0, start_height(&t));
     assert!(!d.outcome.failed);
-    assert!(d.outcome.contacts.get(LinkName::Pelvis).count > 0, "the pelvis should land on the table top");
+    assert!(
+        d.outcome.contacts.get(LinkName::Pelvis).count > 0,
+        "the pelvis should land on the table top"
+    );
     // A table top has no back: the agent lies on it, which is not sitting.
     assert!(!d.sam.correct);
-    assert!(d.sam.reasons.contains(&"link score L too high"), "{:?}", d.sam.reasons);
+    assert!(
+        d.sam.reasons.contains(&"link score L too high"),
+        "{:?}",
+        d.sam.reasons
+    );
 }
 
 #[test]
@@ -339,19 +429,30 @@ fn bad_input_is_an_error() {
     let p = SittingDropParams::default();
     let pelvis = Pose::new(Mat3::IDENTITY, Vec3::new(0.0, 0.0, 1.0));
     let empty = TriMeshData::default();
-    assert!(matches!(sitting_drop(&empty, &Pose::IDENTITY, &spec, &pelvis, &p), Err(EngineError::InvalidMesh(_))));
+    assert!(matches!(
+        sitting_drop(&empty, &Pose::IDENTITY, &spec, &pelvis, &p),
+        Err(EngineError::InvalidMesh(_))
+    ));
     let mut bad = chair();
     bad.faces.push([0, 1, 999]);
-    assert!(matches!(FixedObject::new(&bad, &Pose::IDENTITY), Err(EngineError::InvalidMesh(_))));
+    assert!(matches!(
+        FixedObject::new(&bad, &Pose::IDENTITY),
+        Err(EngineError::InvalidMesh(_))
+    ));
     let mut nan = chair();
     nan.vertices[0].x = f64::NAN;
-    assert!(matches!(FixedObject::new(&nan, &Pose::IDENTITY), Err(EngineError::InvalidMesh(_))));
+    assert!(matches!(
+        FixedObject::new(&nan, &Pose::IDENTITY),
+        Err(EngineError::InvalidMesh(_))
+    ));
     let bad_dt = SittingDropParams { dt: 0.0, ..p };
-    assert!(matches!(sitting_drop(&chair(), &Pose::IDENTITY, &spec, &pelvis, &bad_dt), Err(EngineError::InvalidParameter(_))));
+    assert!(matches!(
+        sitting_drop(&chair(), &Pose::IDENTITY, &spec, &pelvis, &bad_dt),
+        Err(EngineError::InvalidParameter(_))
+    ));
     let bad_pelvis = Pose::new(Mat3::IDENTITY, Vec3::new(f64::NAN, 0.0, 1.0));
     assert!(matches!(
         sitting_drop(&chair(), &Pose::IDENTITY, &spec, &bad_pelvis, &p),
         Err(EngineError::InvalidParameter(_))
     ));
 }
-

@@ -75,8 +75,17 @@ fn cuboid_has_six_cosets_resting_at_its_half_extents() {
         assert!((got - want).abs() < 2e-3, "{heights:?}");
     }
     // Opposite faces give the same height but are π apart in perceptible difference.
-    let low: Vec<_> = set.poses.iter().filter(|p| (p.com_height - 0.05).abs() < 2e-3).collect();
-    assert!((perceptible_difference(&low[0].pose.rotation, &low[1].pose.rotation) - std::f64::consts::PI).abs() < 0.05);
+    let low: Vec<_> = set
+        .poses
+        .iter()
+        .filter(|p| (p.com_height - 0.05).abs() < 2e-3)
+        .collect();
+    assert!(
+        (perceptible_difference(&low[0].pose.rotation, &low[1].pose.rotation)
+            - std::f64::consts::PI)
+            .abs()
+            < 0.05
+    );
     let total: f64 = set.poses.iter().map(|p| p.probability).sum();
     assert!((total - 1.0).abs() < 1e-12);
 }
@@ -86,10 +95,19 @@ fn regular_tetrahedron_has_four_cosets_at_its_inradius() {
     let edge = 0.2;
     let object = solid(tetrahedron(edge));
     let set = imagine_stable_poses(&object, &StablePoseParams::default()).unwrap();
-    assert_eq!(set.poses.len(), 4, "{:?}", set.poses.iter().map(|p| p.com_height).collect::<Vec<_>>());
+    assert_eq!(
+        set.poses.len(),
+        4,
+        "{:?}",
+        set.poses.iter().map(|p| p.com_height).collect::<Vec<_>>()
+    );
     let inradius = edge / 24f64.sqrt();
     for p in &set.poses {
-        assert!((p.com_height - inradius).abs() < 2e-3, "{} vs {inradius}", p.com_height);
+        assert!(
+            (p.com_height - inradius).abs() < 2e-3,
+            "{} vs {inradius}",
+            p.com_height
+        );
     }
 }
 
@@ -117,7 +135,10 @@ fn hexagonal_prism_stands_on_its_ends_too() {
     let heights = sorted(set.poses.iter().map(|p| p.com_height).collect());
     assert_eq!(set.poses.len(), 8, "{heights:?}");
     let apothem = r * (std::f64::consts::PI / 6.0).cos();
-    for (got, want) in heights.iter().zip([apothem; 6].iter().chain(&[length / 2.0; 2])) {
+    for (got, want) in heights
+        .iter()
+        .zip([apothem; 6].iter().chain(&[length / 2.0; 2]))
+    {
         assert!((got - want).abs() < 2e-3, "{heights:?}");
     }
 }
@@ -125,9 +146,28 @@ fn hexagonal_prism_stands_on_its_ends_too() {
 #[test]
 fn same_seed_gives_the_same_result_on_any_thread_count() {
     let object = solid(box_mesh(Vec3::new(0.12, 0.09, 0.04)));
-    let params = StablePoseParams { n_pitch: 8, n_roll: 8, seed: 7, ..Default::default() };
-    let a = imagine_stable_poses(&object, &StablePoseParams { threads: 1, ..params }).unwrap();
-    let b = imagine_stable_poses(&object, &StablePoseParams { threads: 2, ..params }).unwrap();
+    let params = StablePoseParams {
+        n_pitch: 8,
+        n_roll: 8,
+        seed: 7,
+        ..Default::default()
+    };
+    let a = imagine_stable_poses(
+        &object,
+        &StablePoseParams {
+            threads: 1,
+            ..params
+        },
+    )
+    .unwrap();
+    let b = imagine_stable_poses(
+        &object,
+        &StablePoseParams {
+            threads: 2,
+            ..params
+        },
+    )
+    .unwrap();
     let c = imagine_stable_poses(&object, &params).unwrap();
     assert_eq!(a, b);
     assert_eq!(a, c);
@@ -137,11 +177,26 @@ fn same_seed_gives_the_same_result_on_any_thread_count() {
 fn invalid_parameters_are_errors_not_panics() {
     let object = solid(box_mesh(Vec3::splat(0.1)));
     for params in [
-        StablePoseParams { n_pitch: 0, ..Default::default() },
-        StablePoseParams { dt: f64::NAN, ..Default::default() },
-        StablePoseParams { friction: -1.0, ..Default::default() },
-        StablePoseParams { perturbation: 2.0, ..Default::default() },
+        StablePoseParams {
+            n_pitch: 0,
+            ..Default::default()
+        },
+        StablePoseParams {
+            dt: f64::NAN,
+            ..Default::default()
+        },
+        StablePoseParams {
+            friction: -1.0,
+            ..Default::default()
+        },
+        StablePoseParams {
+            perturbation: 2.0,
+            ..Default::default()
+        },
     ] {
-        assert!(matches!(imagine_stable_poses(&object, &params), Err(EngineError::InvalidParameter(_))));
+        assert!(matches!(
+            imagine_stable_poses(&object, &params),
+            Err(EngineError::InvalidParameter(_))
+        ));
     }
 }
