@@ -38,6 +38,7 @@ import trimesh
 from scipy.spatial.transform import Rotation
 
 import chairprep
+import chairprep.sitting
 from chairprep.objects.generate import KINDS, generate
 
 CALIBRATION = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "calibration"
@@ -140,6 +141,7 @@ def main(argv=None) -> int:
         return right, margin
 
     report("paper thresholds", PAPER, 3)
+    report("defaults in the code", dict(chairprep.sitting.DEFAULT_SAM), chairprep.sitting.DEFAULT_N_MIN)
     best = None
     for values in itertools.product(*GRID.values()):
         sam = dict(zip(GRID, values))

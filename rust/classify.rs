@@ -30,17 +30,17 @@ pub struct SittingImaginationParams {
     pub n_yaw: usize,
     /// Drop positions per orientation, along world +x from the object's centre.
     pub n_positions: usize,
-    /// Spacing of the drop positions as a fraction of the object's smallest OBB extent (0.1, the
-    /// authors').
+    /// Spacing of the drop positions as a fraction of the object's smallest OBB extent. The
+    /// authors used 0.1 with three positions; six at 0.05 span the same quarter of the extent
+    /// twice as densely (measured: more correct sittings on the functional pose of the smaller
+    /// calibration chairs, where the third and later positions at 0.1 land on the seat edge).
     pub position_step: f64,
     /// Height of the pelvis above the object's top at release, metres (the authors' 0.15 m).
     pub drop_height: f64,
     /// A correct sitting in more than this many drops of one orientation makes a chair (N_min).
-    /// The paper's 3 was tuned for PyBullet and more drop positions; with this engine a
-    /// child-size chair gets 2 correct sittings in its best orientation (the agent slides off
-    /// the front beyond the second position) while a table block and a backless bench get
-    /// none, so the default is 1. A preliminary calibration on three labelled shapes: the
-    /// generated dataset of the evaluation stage is where it should be settled.
+    /// The paper's 3 was tuned for PyBullet; `benches/calibrate_sitting.py` chose 2 for this
+    /// engine together with the SAM thresholds (with 6 drop positions per orientation, the
+    /// functional pose of a chair gets 3–6 in its best orientation, a stool or table at most 2).
     pub n_min: usize,
     /// One drop's simulation parameters.
     pub drop: SittingDropParams,
@@ -54,13 +54,14 @@ pub struct SittingImaginationParams {
 
 impl Default for SittingImaginationParams {
     fn default() -> Self {
-        // Six positions so that N_k can exceed N_min = 3 (with the authors' three, it never can).
+        // Six positions so that N_k can exceed a threshold of a few (with the authors' three, it
+        // could never exceed their N_min = 3).
         SittingImaginationParams {
             n_yaw: 8,
             n_positions: 6,
-            position_step: 0.1,
+            position_step: 0.05,
             drop_height: 0.15,
-            n_min: 1,
+            n_min: 2,
             drop: SittingDropParams::default(),
             sam: SamParams::default(),
             agent_scale: None,

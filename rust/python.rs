@@ -556,6 +556,7 @@ impl SittingRun {
         d.set_item("H_p", floats(&|t| t.sam.h_p).into_pyarray(py))?;
         d.set_item("SS", floats(&|t| t.sam.ss).into_pyarray(py))?;
         d.set_item("settled", bools(&|t| t.sam.settled).into_pyarray(py))?;
+        d.set_item("fell", bools(&|t| t.sam.fell).into_pyarray(py))?;
         d.set_item("failed", bools(&|t| t.sam.failed).into_pyarray(py))?;
         d.set_item("correct", bools(&|t| t.sam.correct).into_pyarray(py))?;
         d.set_item(
@@ -616,7 +617,7 @@ impl SittingRun {
 /// `pieces` or, when `mesh = (vertices, faces)` is given, that triangle mesh.
 #[pyfunction]
 #[pyo3(signature = (pieces, mass, center_of_mass, inertia, rotations, positions, *, mesh = None, n_yaw = 8,
-    n_positions = 6, position_step = 0.1, drop_height = 0.15, n_min = 1, agent_scale = None, dt = 1.0 / 60.0,
+    n_positions = 6, position_step = 0.05, drop_height = 0.15, n_min = 2, agent_scale = None, dt = 1.0 / 60.0,
     substeps = 4, max_time = 2.5, settle_speed = 0.05, settle_displacement = 0.003, settle_window = 0.25,
     contact_distance = 0.02, sam = None, threads = 0, progress = None))]
 #[allow(clippy::too_many_arguments)]

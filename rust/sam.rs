@@ -12,9 +12,10 @@
 //!
 //! and the sitting score SS = H_t / (J·L·H_agent) ([`sitting_score`]).
 //!
-//! Every threshold is a field of [`SamParams`]; its `Default` is the paper's values and the
-//! authors' weights and bands (`shared/data/README.md`, section `agent/`), not yet calibrated
-//! for rapier's contact generation.
+//! Every threshold is a field of [`SamParams`]. The weights, bands and key configuration are the
+//! authors' (`shared/data/README.md`, section `agent/`); the thresholds J_max, L_max and S_max
+//! are calibrated for this engine by `benches/calibrate_sitting.py` (the paper's values, tuned
+//! on PyBullet, are in each field's documentation).
 
 use std::f64::consts::PI;
 
@@ -23,7 +24,8 @@ use crate::math::Vec3;
 use crate::pose::Pose;
 use crate::sitting::SittingOutcome;
 
-/// Thresholds, weights and bands of the SAM. `Default` = the paper's / authors' values.
+/// Thresholds, weights and bands of the SAM. `Default`: the authors' weights and bands, the
+/// thresholds calibrated for this engine (`benches/calibrate_sitting.py`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct SamParams {
     /// The key sitting configuration C_key the joint score measures against.
@@ -46,9 +48,12 @@ pub struct SamParams {
     /// Recline of the chest target from vertical, radians, towards the agent's back (authors: the
     /// chest axis against (−0.5, 0, 0.866), i.e. π/6).
     pub chest_recline: f64,
-    /// J must be below this (paper: 2.0).
+    /// J must be below this (paper: 2.0; calibrated: 3.0. The same rolled-back pelvis bends the
+    /// chest forward against its C_key recline and the hips less than C_key's 75°).
     pub j_max: f64,
-    /// L must be below this (paper: 0.5).
+    /// L must be below this (paper: 0.5; calibrated: 1.2. The agent here often sits with its
+    /// pelvis rolled back and its chest bent forward over it, an upright sitting whose pelvis
+    /// term alone passes 0.5).
     pub l_max: f64,
     /// C must be above this (paper: 4).
     pub c_min: f64,
@@ -58,7 +63,7 @@ pub struct SamParams {
     /// The stricter symmetry threshold that loosens the contact threshold, radians (not given by
     /// the paper: placeholder 0.5, to be calibrated).
     pub s_strict: f64,
-    /// S must be below this, radians (paper: 2.0).
+    /// S must be below this, radians (paper: 2.0; calibrated: 1.0).
     pub s_max: f64,
     /// SS must be above this (not given by the paper; 0 disables it until calibrated).
     pub ss_min: f64,
@@ -115,12 +120,12 @@ impl Default for SamParams {
             link_weights: [1.0, 1.0, 0.5, 0.5],
             link_band: 1.0 - (PI / 4.0).cos(),
             chest_recline: PI / 6.0,
-            j_max: 2.0,
-            l_max: 0.5,
+            j_max: 3.0,
+            l_max: 1.2,
             c_min: 4.0,
             c_min_loose: 3.0,
             s_strict: 0.5,
-            s_max: 2.0,
+            s_max: 1.0,
             ss_min: 0.0,
             height_min_frac: 0.15,
             height_max_frac: 1.0,

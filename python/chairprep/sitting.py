@@ -34,7 +34,7 @@ __all__ = ["Imagination", "SittingPose", "imagine", "DEFAULT_SAM", "DEFAULT_N_MI
 #: SAM thresholds in force by default (calibrated for this engine; see ``benches/calibrate_sitting.py``).
 DEFAULT_SAM: Mapping[str, float] = dict(_engine.default_sam_thresholds())
 #: A chair needs more than this many correct sittings in one orientation (calibrated).
-DEFAULT_N_MIN = 1
+DEFAULT_N_MIN = 2
 
 #: Joint order of ``Imagination.trials["joint_angles"]`` (the authors' PyBullet order).
 JOINT_NAMES = (
@@ -208,7 +208,7 @@ def imagine(
     stable_poses: StablePoseResult | None = None,
     n_yaw: int = 8,
     n_positions: int = 6,
-    position_step: float = 0.1,
+    position_step: float = 0.05,
     drop_height: float = 0.15,
     n_min: int | None = None,
     sam: Mapping[str, float] | None = None,

@@ -4,7 +4,8 @@ These are the built-in data of the quick start and of the tests with analytic an
 built from primitives whose stable poses are known: a cuboid with three distinct edges (6 stable
 poses), a regular tetrahedron (4), a triangular prism (5), and a child-size four-leg chair with
 a back, made of touching, non-overlapping boxes (so its exact mass properties are the sum of
-its parts').
+its parts'). ``kiddie_chair``, ``kiddie_stool`` and ``storage_box`` come from the seeded generator
+of :mod:`chairprep.objects.generate`, which makes many more kinds of chairs and non-chairs.
 """
 
 from __future__ import annotations
@@ -12,7 +13,8 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
-__all__ = ["example", "EXAMPLES", "cuboid", "tetrahedron", "triangular_prism", "toy_chair"]
+__all__ = ["example", "EXAMPLES", "cuboid", "tetrahedron", "triangular_prism", "toy_chair", "kiddie_chair",
+           "kiddie_stool", "storage_box"]
 
 
 def cuboid(extents=(0.3, 0.2, 0.1)) -> trimesh.Trimesh:
@@ -61,11 +63,35 @@ def toy_chair(seat: float = 0.3, seat_height: float = 0.28, back_height: float =
     return trimesh.util.concatenate(parts)
 
 
+def kiddie_chair() -> trimesh.Trimesh:
+    """A generated child-size four-leg chair with a back (``generate("four_leg_chair", 0)``), seat front +x."""
+    from .generate import generate
+
+    return generate("four_leg_chair", 0).mesh
+
+
+def kiddie_stool() -> trimesh.Trimesh:
+    """A generated child-size stool without a back (``generate("stool", 0)``): not a chair."""
+    from .generate import generate
+
+    return generate("stool", 0).mesh
+
+
+def storage_box() -> trimesh.Trimesh:
+    """A generated solid box (``generate("box", 0)``): not a chair."""
+    from .generate import generate
+
+    return generate("box", 0).mesh
+
+
 EXAMPLES = {
     "cuboid": cuboid,
     "tetrahedron": tetrahedron,
     "triangular_prism": triangular_prism,
     "toy_chair": toy_chair,
+    "kiddie_chair": kiddie_chair,
+    "kiddie_stool": kiddie_stool,
+    "storage_box": storage_box,
 }
 
 
