@@ -64,3 +64,36 @@ def test_annotated_upright_pose_is_found_from_random_initial_orientations(chair,
         f"{chair}: annotated pose not among {len(result)} stable poses "
         f"(heights {[round(p.height, 3) for p in result]}, annotated {z_ann:.3f})"
     )
+
+
+def _rotated(chair: str, seed: int):
+    folder = CALIBRATION / chair
+    original = trimesh.load(folder / f"{chair}.obj", force="mesh")
+    Q = Rotation.random(random_state=seed).as_matrix() if seed else np.eye(3)
+    mesh = trimesh.Trimesh(original.vertices @ Q.T, original.faces, process=False)
+    R_ann, z_ann = annotation(folder, original.vertices)
+    return mesh, R_ann @ Q.T, z_ann
+
+
+# chair_0892 rests stably tipped onto its back as well as upright, and the agent also sits
+# (reclined, as in a deck chair) in the tipped pose: measured, that pose gets more correct
+# sittings than the upright one from three of these five initial orientations (the mesh's
+# canonical frame, and so every drop, differs slightly with the initial orientation). A known failure of this engine's sitting imagination, kept visible here.
+KNOWN_WRONG_FUNCTIONAL = {("chair_0892", 1), ("chair_0892", 2), ("chair_0892", 4)}
+
+
+@pytest.mark.skipif(not CHAIRS, reason=f"reference chairs not found in {CALIBRATION}")
+@pytest.mark.parametrize("chair", CHAIRS)
+@pytest.mark.parametrize("seed", [0, 1, 2, 3, 4])
+def test_reference_chair_is_a_chair_with_the_annotated_functional_pose(chair, seed):
+    mesh, R_ann, z_ann = _rotated(chair, seed)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        im = chairprep.imagine(mesh)
+    assert im.is_chair, f"{chair}: N_s {list(im.correct_sittings)}"
+    f = im.functional_pose
+    correct = authors_correct(f.rotation, f.height, R_ann, z_ann)
+    if (chair, seed) in KNOWN_WRONG_FUNCTIONAL:
+        assert not correct, "a known failure now passes: remove it from KNOWN_WRONG_FUNCTIONAL"
+        pytest.xfail("chair_0892: the tipped-back pose out-scores upright (known, see README)")
+    assert correct, f"{chair}: functional pose {im.functional_index}, N_s {list(im.correct_sittings)}"
