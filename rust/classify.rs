@@ -183,16 +183,13 @@ pub struct SittingImagination {
     pub trials: Vec<SittingTrial>,
 }
 
-fn middle_extent(points: &[Vec3]) -> f64 {
+/// The extents of the points' axis-aligned bounding box (the OBB in the canonical frame),
+/// smallest first, metres.
+fn sorted_extents(points: &[Vec3]) -> [f64; 3] {
     let (lo, hi) = bounds_of(points.iter().copied());
-    let mut e = [hi.x - lo.x, hi.y - lo.y, hi.z - lo.z];
+    let mut e = (hi - lo).to_array();
     e.sort_by(f64::total_cmp);
-    e[1]
-}
-
-fn smallest_extent(points: &[Vec3]) -> f64 {
-    let (lo, hi) = bounds_of(points.iter().copied());
-    (hi - lo).min_element()
+    e
 }
 
 /// Imagines sitting on `object` (mesh in its own frame, ideally the OBB-canonical frame) in each
@@ -218,18 +215,16 @@ pub fn imagine_sitting_with_progress(
     if stable_poses.is_empty() {
         return Err(invalid_param("at least one stable pose is needed"));
     }
-    if stable_poses
-        .iter()
-        .any(|g| !(g.translation.is_finite() && g.rotation.is_finite()))
-    {
+    if stable_poses.iter().any(|g| !g.is_finite()) {
         return Err(invalid_param("a stable pose is not finite"));
     }
+    let extents = sorted_extents(object.points());
     let scale = params
         .agent_scale
-        .unwrap_or_else(|| scale_for_object(middle_extent(object.points())));
+        .unwrap_or_else(|| scale_for_object(extents[1]));
     let spec = AgentSpec::reference().scaled(scale);
     let agent_height = REFERENCE_HEIGHT * scale;
-    let step = params.position_step * smallest_extent(object.points());
+    let step = params.position_step * extents[0];
 
     // Every (stable pose, yaw, position) triple; each becomes one independent world.
     let mut jobs = Vec::new();

@@ -55,6 +55,11 @@ impl Pose {
     pub fn transform_point(&self, p: Vec3) -> Vec3 {
         self.rotation * p + self.translation
     }
+
+    /// Whether every entry of the rotation and translation is finite.
+    pub fn is_finite(&self) -> bool {
+        self.translation.is_finite() && self.rotation.is_finite()
+    }
 }
 
 /// Element (row `i`, column `j`) of a matrix (glam stores columns).

@@ -534,7 +534,7 @@ impl SittingRun {
         d.set_item("offset", floats(&|t| t.offset).into_pyarray(py))?;
         d.set_item("J", floats(&|t| t.sam.j).into_pyarray(py))?;
         d.set_item("L", floats(&|t| t.sam.l).into_pyarray(py))?;
-        d.set_item("C", floats(&|t| t.sam.c).into_pyarray(py))?;
+        d.set_item("C", floats(&|t| t.sam.contacts.total).into_pyarray(py))?;
         d.set_item(
             "P_upper",
             floats(&|t| t.sam.contacts.upper).into_pyarray(py),

@@ -306,9 +306,7 @@ pub struct SamResult {
     pub j: f64,
     /// Link score L.
     pub l: f64,
-    /// Contact score C.
-    pub c: f64,
-    /// The contact counts C is made of.
+    /// The contact counts and the contact score C (`contacts.total`).
     pub contacts: ContactScore,
     /// Symmetry S, radians.
     pub s: f64,
@@ -355,7 +353,7 @@ impl SamResult {
         } else {
             params.c_min
         };
-        if !(self.c > c_min) {
+        if !(self.contacts.total > c_min) {
             reasons.push("too few contact points C");
         }
         if !(self.s < params.s_max) {
@@ -412,7 +410,6 @@ pub fn evaluate(outcome: &SittingOutcome, agent_height: f64, params: &SamParams)
     let mut r = SamResult {
         j,
         l,
-        c: contacts.total,
         contacts,
         s,
         h_t,

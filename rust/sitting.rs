@@ -64,14 +64,12 @@ impl FixedObject {
     /// trimesh gives one manifold per touched triangle; with the multibody agent every contact
     /// point costs a solve against its mass matrix (measured on chair_0891: most of the time).
     pub fn from_rigid(object: &crate::shape::RigidObject, pose: &Pose) -> Result<FixedObject> {
-        if !(pose.translation.is_finite() && pose.rotation.is_finite()) {
-            return Err(invalid_param("object pose is not finite"));
-        }
-        Ok(FixedObject {
+        FixedObject {
             shape: object.shape().clone(),
             points: std::sync::Arc::new(object.support_points().to_vec()),
-            pose: *pose,
-        })
+            pose: Pose::IDENTITY,
+        }
+        .placed(pose)
     }
 
     /// Validates `mesh` (non-empty, finite, indices in range; metres, object frame) and builds
@@ -81,7 +79,7 @@ impl FixedObject {
     /// safe.
     pub fn new(mesh: &TriMeshData, pose: &Pose) -> Result<FixedObject> {
         mesh.validate("object mesh")?;
-        if !(pose.translation.is_finite() && pose.rotation.is_finite()) {
+        if !pose.is_finite() {
             return Err(invalid_param("object pose is not finite"));
         }
         let vertices: Vec<Vector> = mesh.vertices.iter().map(|v| to_sim(*v)).collect();
@@ -111,7 +109,7 @@ impl FixedObject {
 
     /// The same collider shape (shared, not rebuilt) at another world pose.
     pub fn placed(&self, pose: &Pose) -> Result<FixedObject> {
-        if !(pose.translation.is_finite() && pose.rotation.is_finite()) {
+        if !pose.is_finite() {
             return Err(invalid_param("object pose is not finite"));
         }
         Ok(FixedObject {
@@ -323,7 +321,7 @@ pub fn drop_onto(
     params: &SittingDropParams,
 ) -> Result<SittingOutcome> {
     params.validate()?;
-    if !(pelvis_start.translation.is_finite() && pelvis_start.rotation.is_finite()) {
+    if !pelvis_start.is_finite() {
         return Err(invalid_param("pelvis start pose is not finite"));
     }
     if !(spec.scale.is_finite() && spec.scale > 0.0) {
@@ -387,7 +385,7 @@ fn simulate(
         let poses = rag.link_poses(&world);
         let mut all_quiet = true;
         for ((name, pose), monitor) in poses.iter().zip(monitors.iter_mut()) {
-            if !(pose.translation.is_finite() && pose.rotation.is_finite()) {
+            if !pose.is_finite() {
                 return None;
             }
             let rb = &world.bodies[rag.body(*name)];

@@ -265,19 +265,15 @@ pub fn drop_once(
     };
     let run = catch_quietly(|| simulate_drop(object, orientation, params, drop_index));
     match run {
-        Some((pose, settled, steps))
-            if pose.translation.is_finite() && pose.rotation.is_finite() =>
-        {
-            DropOutcome {
-                pitch,
-                roll,
-                pose,
-                settled,
-                steps,
-                coset: None,
-                failed: false,
-            }
-        }
+        Some((pose, settled, steps)) if pose.is_finite() => DropOutcome {
+            pitch,
+            roll,
+            pose,
+            settled,
+            steps,
+            coset: None,
+            failed: false,
+        },
         Some((_, _, steps)) => failed(steps),
         None => failed(0),
     }

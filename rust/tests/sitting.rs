@@ -318,7 +318,7 @@ fn drop(
         seconds * 1e3,
         sam.j,
         sam.l,
-        sam.c,
+        sam.contacts.total,
         sam.s,
         sam.h_t,
         sam.h_p,
