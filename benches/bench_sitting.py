@@ -91,6 +91,7 @@ import pybullet as p
 import pybullet_data
 
 import chairprep
+from bench_util import jsonable, load_average
 from chairprep.collision import convex_pieces
 from chairprep.objects import example as example_object
 
@@ -405,22 +406,6 @@ def table(r: dict) -> str:
     return "\n".join(lines)
 
 
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, np.generic):
-        return x.item()
-    return x
-
-
-def _load() -> float:
-    return os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--objects", nargs="+", default=list(DEFAULT_OBJECTS), metavar="OBJ",
@@ -438,18 +423,18 @@ def main(argv=None) -> int:
         print(f"reference agent {AGENT_URDF} not found: nothing to compare against")
         return 0
 
-    load_start = _load()
+    load_start = load_average()
     rows = [r for r in (bench_object(o, args.max_drops, args.seed, args.judge) for o in args.objects)
             if r is not None]
     env = (f"chairprep {chairprep.__version__}, PyBullet API {p.getAPIVersion()}, Python "
            f"{platform.python_version()}, {os.cpu_count()} cores, {platform.machine()}; PyBullet {STEPS} "
            f"steps at {HZ:.0f} Hz per drop, DIRECT; 1-min load average {load_start:.2f} at start, "
-           f"{_load():.2f} at end")
+           f"{load_average():.2f} at end")
     print(f"\n## Sitting imagination benchmark: chairprep vs PyBullet\n\n{env}\n")
     for r in rows:
         print(table(r) + "\n")
     if args.json:
-        Path(args.json).write_text(json.dumps(_jsonable({"environment": env, "objects": rows}), indent=1))
+        Path(args.json).write_text(json.dumps(jsonable({"environment": env, "objects": rows}), indent=1))
         print(f"figures written to {args.json}")
     return 0
 

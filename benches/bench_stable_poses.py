@@ -82,6 +82,7 @@ from pathlib import Path
 import numpy as np
 
 import chairprep
+from bench_util import jsonable, load_average
 from chairprep import objects
 from chairprep.collision import clear_memory_cache, convex_pieces
 
@@ -652,22 +653,6 @@ def memory_report(m: dict) -> str:
             f"{m['call_increase_mb']:.1f} MB; process peak {m['process_peak_rss_mb']:.1f} MB")
 
 
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, np.generic):
-        return x.item()
-    return x
-
-
-def _load_average() -> float:
-    return os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--objects", nargs="+", choices=CHAIRS + EXAMPLES, default=list(CHAIRS + EXAMPLES),
@@ -689,7 +674,7 @@ def main(argv=None) -> int:
         ap.error("--repeats must be >= 1 and --seeds >= 0")
 
     # The machine may be shared: the load average tells how much the timings were disturbed.
-    load_start = _load_average()
+    load_start = load_average()
     tmp = None
     if not args.user_cache:
         # A private, empty disk cache: the first decomposition is a real V-HACD run, and the
@@ -712,7 +697,7 @@ def main(argv=None) -> int:
     built = time.strftime("%Y-%m-%d %H:%M", time.localtime(Path(chairprep._engine.__file__).stat().st_mtime))
     env = (f"chairprep {chairprep.__version__} (engine built {built}), Python {platform.python_version()}, "
            f"{os.cpu_count()} cores, {platform.machine()}, {args.repeats} repeats, 1-min load average "
-           f"{load_start:.2f} at start, {_load_average():.2f} at end")
+           f"{load_start:.2f} at start, {load_average():.2f} at end")
     target_lines = targets(rows, memory)
     print(f"\n## Stable-pose imagination benchmark\n\n{env}\n")
     print(main_table(rows))
@@ -732,7 +717,7 @@ def main(argv=None) -> int:
     if args.json:
         figures = {"environment": env, "objects": rows, "memory": memory, "targets": target_lines,
                    "match_tolerance": {"angle_rad": MATCH_ANGLE, "com_dz_m": MATCH_DZ}}
-        Path(args.json).write_text(json.dumps(_jsonable(figures), indent=1))
+        Path(args.json).write_text(json.dumps(jsonable(figures), indent=1))
         print(f"figures written to {args.json}")
     return 0
 

@@ -38,6 +38,7 @@ import trimesh
 from scipy.spatial.transform import Rotation
 
 import chairprep
+import chairprep.poses
 import chairprep.sitting
 from chairprep.objects.generate import KINDS, generate
 
@@ -54,15 +55,6 @@ GRID = {
 N_MINS = [0, 1, 2]
 
 
-def authors_correct(R_pred, z_pred, R_ann, z_ann) -> bool:
-    """The authors' functional-pose criterion (heights of the mesh origin, metres)."""
-    if abs(z_pred - z_ann) >= 0.01:
-        return False
-    rel = Rotation.from_matrix(R_ann @ R_pred.T).as_rotvec()
-    angle = np.linalg.norm(rel)
-    return bool(angle < 0.01 or abs(rel[2]) / angle > 0.99)
-
-
 def objects(orientations: int, per_kind: int):
     """(name, mesh, label, check) with check(imagination) -> functional pose and direction right."""
     out = []
@@ -77,7 +69,7 @@ def objects(orientations: int, per_kind: int):
 
             def check(im, R_ann=R_ann, z_ann=z_ann):
                 f = im.functional_pose
-                return f is not None and authors_correct(f.rotation, f.height, R_ann, z_ann)
+                return f is not None and chairprep.poses.functional_pose_correct(f.rotation, f.height, R_ann, z_ann)
 
             out.append((f"{folder.name}/q{k}", mesh, "chair", check))
     for kind, label in KINDS.items():

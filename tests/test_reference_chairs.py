@@ -23,12 +23,7 @@ CALIBRATION = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "
 CHAIRS = sorted(p.name for p in CALIBRATION.glob("chair_*") if p.is_dir())
 
 
-def authors_correct(R_pred, z_pred, R_ann, z_ann) -> bool:
-    if abs(z_pred - z_ann) >= 0.01:
-        return False
-    rel = Rotation.from_matrix(R_ann @ R_pred.T).as_rotvec()
-    angle = np.linalg.norm(rel)
-    return angle < 0.01 or abs(rel[2]) / angle > 0.99
+authors_correct = chairprep.poses.functional_pose_correct
 
 
 def annotation(folder: Path, vertices: np.ndarray) -> tuple[np.ndarray, float]:
@@ -44,18 +39,22 @@ def test_criterion_is_independent_of_yaw():
     assert not authors_correct(R, 0.5, R, 0.52)
 
 
+def _rotated(chair: str, seed: int):
+    """The chair's mesh as a user might hand it over, rotated by a seeded random Q (identity for
+    seed 0), and its annotation in that new file frame: R_ann Qᵀ, same height."""
+    folder = CALIBRATION / chair
+    original = trimesh.load(folder / f"{chair}.obj", force="mesh")
+    Q = Rotation.random(random_state=seed).as_matrix() if seed else np.eye(3)
+    mesh = trimesh.Trimesh(original.vertices @ Q.T, original.faces, process=False)
+    R_ann, z_ann = annotation(folder, original.vertices)
+    return mesh, R_ann @ Q.T, z_ann
+
+
 @pytest.mark.skipif(not CHAIRS, reason=f"reference chairs not found in {CALIBRATION}")
 @pytest.mark.parametrize("chair", CHAIRS)
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_annotated_upright_pose_is_found_from_random_initial_orientations(chair, seed):
-    folder = CALIBRATION / chair
-    original = trimesh.load(folder / f"{chair}.obj", force="mesh")
-    # The user hands us the chair in an arbitrary orientation: rotate the file mesh by Q, so
-    # that the annotation becomes R_ann Qᵀ in the new file frame.
-    Q = Rotation.random(random_state=seed).as_matrix() if seed else np.eye(3)
-    mesh = trimesh.Trimesh(original.vertices @ Q.T, original.faces, process=False)
-    R_ann, z_ann = annotation(folder, original.vertices)
-    R_ann = R_ann @ Q.T
+    mesh, R_ann, z_ann = _rotated(chair, seed)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # not watertight: voxel mass, by design
         result = chairprep.imagine_stable_poses(mesh)
@@ -66,19 +65,11 @@ def test_annotated_upright_pose_is_found_from_random_initial_orientations(chair,
     )
 
 
-def _rotated(chair: str, seed: int):
-    folder = CALIBRATION / chair
-    original = trimesh.load(folder / f"{chair}.obj", force="mesh")
-    Q = Rotation.random(random_state=seed).as_matrix() if seed else np.eye(3)
-    mesh = trimesh.Trimesh(original.vertices @ Q.T, original.faces, process=False)
-    R_ann, z_ann = annotation(folder, original.vertices)
-    return mesh, R_ann @ Q.T, z_ann
-
-
 # chair_0892 rests stably tipped onto its back as well as upright, and the agent also sits
 # (reclined, as in a deck chair) in the tipped pose: measured, that pose gets more correct
 # sittings than the upright one from three of these five initial orientations (the mesh's
-# canonical frame, and so every drop, differs slightly with the initial orientation). A known failure of this engine's sitting imagination, kept visible here.
+# canonical frame, and so every drop, differs slightly with the initial orientation). A known
+# failure of this engine's sitting imagination, kept visible here.
 KNOWN_WRONG_FUNCTIONAL = {("chair_0892", 1), ("chair_0892", 2), ("chair_0892", 4)}
 
 

@@ -13,7 +13,7 @@ from . import _engine
 from .errors import ChairprepError, InputError, MeshError, SimulationError
 from .imagination import StablePose, StablePoseResult, imagine_stable_poses
 from .mesh import MassProperties, Mesh, load_mesh, mass_properties
-from .poses import equivalent, perceptible_difference, rzyx, yaw_free, zyx_angles
+from .poses import equivalent, functional_pose_correct, perceptible_difference, rzyx, yaw_free, zyx_angles
 from .sitting import Imagination, SittingPose, imagine
 
 __version__ = _engine.__version__
@@ -36,6 +36,7 @@ __all__ = [
     "SittingPose",
     "perceptible_difference",
     "equivalent",
+    "functional_pose_correct",
     "rzyx",
     "zyx_angles",
     "yaw_free",

@@ -1240,6 +1240,19 @@ def _chunks_by_weight(weights: np.ndarray, budget: int = _CHUNK) -> list[np.ndar
     return np.split(np.arange(len(weights)), edges)
 
 
+def _expanded_runs(counts: np.ndarray):
+    """For chunks of items with ``counts[k]`` samples each: ``(rep, local)`` arrays, one entry per
+    sample, the item index and the sample's index within its item (0-based)."""
+    for chunk in _chunks_by_weight(counts):
+        c = counts[chunk]
+        keep = c > 0
+        chunk, c = chunk[keep], c[keep]
+        if len(chunk) == 0:
+            continue
+        rep = np.repeat(chunk, c)
+        yield rep, np.arange(len(rep)) - np.repeat(np.cumsum(c) - c, c)
+
+
 def _surface_samples(vertices: np.ndarray, faces: np.ndarray, spacing: float, budget: int) -> np.ndarray:
     return np.concatenate(list(_surface_sample_chunks(vertices, faces, spacing, budget)))
 
@@ -1280,26 +1293,11 @@ def _surface_sample_chunks(vertices: np.ndarray, faces: np.ndarray, spacing: flo
         n_edge, n1, n2, n_inner = counts(s)
 
     yield vertices[used]
-    extra = n_edge - 1
-    for chunk in _chunks_by_weight(extra):
-        c = extra[chunk]
-        keep = c > 0
-        chunk, c = chunk[keep], c[keep]
-        if len(chunk) == 0:
-            continue
-        rep = np.repeat(chunk, c)
-        step = np.arange(len(rep)) - np.repeat(np.cumsum(c) - c, c) + 1
-        t = (step / n_edge[rep])[:, None]
+    for rep, local in _expanded_runs(n_edge - 1):
+        t = ((local + 1) / n_edge[rep])[:, None]
         a, b = vertices[edges[rep, 0]], vertices[edges[rep, 1]]
         yield a + t * (b - a)
-    for chunk in _chunks_by_weight(n_inner):
-        c = n_inner[chunk]
-        keep = c > 0
-        chunk, c = chunk[keep], c[keep]
-        if len(chunk) == 0:
-            continue
-        rep = np.repeat(chunk, c)
-        local = np.arange(len(rep)) - np.repeat(np.cumsum(c) - c, c)
+    for rep, local in _expanded_runs(n_inner):
         width = n2[rep] - 1
         i = local // width + 1
         j = local % width + 1

@@ -24,6 +24,7 @@ __all__ = [
     "yaw_free",
     "perceptible_difference",
     "equivalent",
+    "functional_pose_correct",
     "as_rotation",
     "as_pose",
     "pose_matrix",
@@ -129,3 +130,21 @@ def equivalent(g1: PoseLike, g2: PoseLike, *, max_angle: float = 0.05, max_heigh
     R1, p1 = as_pose(g1, "g1")
     R2, p2 = as_pose(g2, "g2")
     return perceptible_difference(R1, R2) < max_angle and abs(p1[2] - p2[2]) < max_height
+
+
+def functional_pose_correct(R_pred, z_pred: float, R_ann, z_ann: float, *, max_height: float = 0.01,
+                            min_axis_z: float = 0.99, max_angle: float = 0.01) -> bool:
+    """The authors' test of a predicted upright pose against an annotated one.
+
+    Correct iff ``|z_pred − z_ann| < max_height`` (heights of the same reference point, metres)
+    and ``R_ann R_predᵀ`` is a rotation about the vertical only: its axis has
+    ``|z| > min_axis_z``, or its angle is below ``max_angle`` radians (``shared/data/README.md``;
+    the paper's Δv_es = 0.99 and Δz_es = 0.01 m).
+    """
+    from scipy.spatial.transform import Rotation
+
+    rel = Rotation.from_matrix(as_rotation(R_ann, "R_ann") @ as_rotation(R_pred, "R_pred").T).as_rotvec()
+    angle = float(np.linalg.norm(rel))
+    if abs(float(z_pred) - float(z_ann)) >= max_height:
+        return False
+    return angle < max_angle or abs(rel[2]) / angle > min_axis_z

@@ -119,6 +119,12 @@ def _box_legs(dx: float, dy: float, leg: float, height: float) -> list[trimesh.T
     return [_box([x, y, 0.0], [x + leg, y + leg, height]) for x, y in corners]
 
 
+def _slab_on_legs(dx: float, dy: float, leg: float, height: float, thickness: float) -> list[trimesh.Trimesh]:
+    """A dx-by-dy slab whose top is at ``height``, on four square legs under its corners."""
+    return _box_legs(dx, dy, leg, height - thickness) + [
+        _box([-dx / 2, -dy / 2, height - thickness], [dx / 2, dy / 2, height])]
+
+
 def _round_legs(radius: float, leg_radius: float, n: int, height: float, phase: float) -> list[trimesh.Trimesh]:
     """``n`` round legs on a circle of ``radius``, floor to ``height``."""
     angles = phase + 2 * np.pi * np.arange(n) / n
@@ -157,7 +163,7 @@ def _four_leg_chair(rng):
     w, d, h, t = p["seat_width"], p["seat_depth"], p["seat_height"], p["seat_thickness"]
     back, bp = _backrest(rng, -d / 2, w, h, 15.0)
     p.update(bp)
-    parts = _box_legs(d, w, p["leg"], h - t) + [_box([-d / 2, -w / 2, h - t], [d / 2, w / 2, h]), back]
+    parts = _slab_on_legs(d, w, p["leg"], h, t) + [back]
     return parts, p
 
 
@@ -206,7 +212,7 @@ def _armchair(rng):
     p["arm_thickness"] = rng.uniform(0.015, 0.025)
     aw, at, top = p["arm_width"], p["arm_thickness"], h + p["arm_height"]
     x_back = -d / 2 + p["back_thickness"]
-    parts = _box_legs(d, w, p["leg"], h - t) + [_box([-d / 2, -w / 2, h - t], [d / 2, w / 2, h]), back]
+    parts = _slab_on_legs(d, w, p["leg"], h, t) + [back]
     for sy in (-1, 1):
         y0, y1 = sorted((sy * w / 2, sy * (w / 2 - aw)))
         parts.append(_box([x_back, y0, top - at], [d / 2, y1, top]))
@@ -250,7 +256,7 @@ def _bench(rng):
          "seat_height": rng.uniform(0.22, 0.32), "seat_thickness": rng.uniform(0.02, 0.04),
          "leg": rng.uniform(0.03, 0.05)}
     length, d, h, t = p["seat_length"], p["seat_depth"], p["seat_height"], p["seat_thickness"]
-    parts = _box_legs(length, d, p["leg"], h - t) + [_box([-length / 2, -d / 2, h - t], [length / 2, d / 2, h])]
+    parts = _slab_on_legs(length, d, p["leg"], h, t)
     return parts, p
 
 
@@ -259,7 +265,7 @@ def _table(rng):
          "top_height": rng.uniform(0.45, 0.6), "top_thickness": rng.uniform(0.02, 0.035),
          "leg": rng.uniform(0.03, 0.05)}
     w, d, h, t = p["top_width"], p["top_depth"], p["top_height"], p["top_thickness"]
-    parts = _box_legs(w, d, p["leg"], h - t) + [_box([-w / 2, -d / 2, h - t], [w / 2, d / 2, h])]
+    parts = _slab_on_legs(w, d, p["leg"], h, t)
     return parts, p
 
 
