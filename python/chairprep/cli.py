@@ -101,6 +101,39 @@ def _cmd_examples(args) -> int:
     return 0
 
 
+def _cmd_dataset_generate(args) -> int:
+    from .datasets import write_generated
+
+    try:
+        ds = write_generated(args.out, kinds=args.kinds, per_kind=args.per_kind, seed=args.seed,
+                             overwrite=args.overwrite)
+    except OSError as e:
+        print(f"chairprep: error: cannot write {args.out}: {e}", file=sys.stderr)
+        return 1
+    print(f"wrote {len(ds)} objects ({len(ds.chairs)} chairs, {len(ds.non_chairs)} non-chairs) to {ds.root}")
+    return 0
+
+
+def _cmd_dataset_show(args) -> int:
+    from .datasets import load
+
+    try:
+        ds = load(args.path)
+    except OSError as e:
+        print(f"chairprep: error: cannot read {args.path}: {e}", file=sys.stderr)
+        return 1
+    print(f"{ds.name}: {len(ds)} objects ({len(ds.chairs)} chairs, {len(ds.non_chairs)} non-chairs) in {ds.root}")
+    rows = [(o.name, o.label, o.kind or "-", "-" if o.upright_height is None else f"{o.upright_height:.4f}",
+             str(o.mesh_path.relative_to(ds.root)) if o.mesh_path.is_relative_to(ds.root) else str(o.mesh_path))
+            for o in ds]
+    header = ("name", "label", "kind", "height m", "mesh")
+    widths = [max([len(header[i])] + [len(r[i]) for r in rows]) for i in range(4)]
+    for r in [header, *rows]:
+        print("  ".join(c.ljust(w) if i != 3 else c.rjust(w) for i, (c, w) in enumerate(zip(r[:4], widths)))
+              + "  " + r[4])
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
 
@@ -148,6 +181,31 @@ def build_parser() -> argparse.ArgumentParser:
 
     ex = sub.add_parser("examples", help="list the built-in example objects")
     ex.set_defaults(func=_cmd_examples)
+
+    from .objects.generate import KINDS
+
+    ds = sub.add_parser("dataset", help="write or inspect an evaluation dataset folder",
+                        description="Evaluation datasets: a folder of meshes and a manifest.json with each "
+                                    "object's label (chair or non_chair) and upright pose; see "
+                                    "chairprep.datasets for the format.")
+    ds.set_defaults(func=lambda args: (ds.print_help(), 2)[1])
+    ds_sub = ds.add_subparsers(dest="dataset_command", metavar="ACTION")
+    gen = ds_sub.add_parser("generate", help="write a dataset of generated chairs and non-chairs",
+                            description="Generate objects with the seeded generator, write their meshes (OBJ) "
+                                        "and a manifest with their ground truth to OUT.")
+    gen.add_argument("out", metavar="OUT", help="dataset folder to write (created; must be empty unless --overwrite)")
+    gen.add_argument("--kinds", nargs="+", metavar="KIND", choices=list(KINDS),
+                     help=f"kinds to generate (default all): {', '.join(KINDS)}")
+    gen.add_argument("--per-kind", type=int, default=1, help="objects per kind, seeds S, S+1, ... (default 1)")
+    gen.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
+    gen.add_argument("--overwrite", action="store_true", help="write into a non-empty folder")
+    gen.set_defaults(func=_cmd_dataset_generate)
+    show = ds_sub.add_parser("show", help="validate a dataset folder and list its objects",
+                             description="Load a dataset folder (manifest.json, or NAME/NAME.obj + "
+                                         "NAME/NAME_annotation.csv subfolders) and list its objects; "
+                                         "height is the upright height of the mesh origin.")
+    show.add_argument("path", metavar="PATH", help="dataset folder")
+    show.set_defaults(func=_cmd_dataset_show)
     return parser
 
 
