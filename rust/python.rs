@@ -53,6 +53,28 @@ fn vec3s(name: &str, a: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<Vec3>> {
         .collect())
 }
 
+/// A (k, 3, 3) array as k row-major matrices.
+fn mat3s(name: &str, a: &numpy::PyReadonlyArray3<'_, f64>) -> PyResult<Vec<Mat3>> {
+    let r = a.as_array();
+    if r.shape()[1..] != [3, 3] {
+        return Err(PyValueError::new_err(format!(
+            "{name} must have shape (k, 3, 3), got {:?}",
+            r.shape()
+        )));
+    }
+    Ok((0..r.shape()[0])
+        .map(|i| {
+            let mut rows = [[0.0; 3]; 3];
+            for (a, row) in rows.iter_mut().enumerate() {
+                for (b, x) in row.iter_mut().enumerate() {
+                    *x = r[[i, a, b]];
+                }
+            }
+            mat_from_rows(rows)
+        })
+        .collect())
+}
+
 fn faces(name: &str, a: &PyReadonlyArray2<'_, i64>) -> PyResult<Vec<[u32; 3]>> {
     let f = a.as_array();
     if f.ncols() != 3 {
@@ -183,7 +205,7 @@ fn decompose<'py>(
     dt = 1.0 / 60.0, substeps = 4, friction = 0.8, restitution = 0.0, drop_clearance = 0.02,
     perturbation = 0.05, perturbation_time = 0.3, angular_damping = 0.0, settle_speed = 0.05, settle_displacement = 0.002,
     settle_window = 0.25,
-    max_time = 10.0, max_angle = 0.05, max_height = 0.01, threads = 0))]
+    max_time = 10.0, max_angle = 0.05, max_height = 0.01, threads = 0, drop_rotations = None))]
 #[allow(clippy::too_many_arguments)]
 fn imagine_stable_poses<'py>(
     py: Python<'py>,
@@ -209,7 +231,11 @@ fn imagine_stable_poses<'py>(
     max_angle: f64,
     max_height: f64,
     threads: usize,
+    drop_rotations: Option<numpy::PyReadonlyArray3<'py, f64>>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let drop_rotations = drop_rotations
+        .map(|r| mat3s("drop_rotations", &r))
+        .transpose()?;
     let pieces = pieces
         .iter()
         .map(|(v, f)| mesh_data(v, f))
@@ -242,7 +268,10 @@ fn imagine_stable_poses<'py>(
     let set = py
         .detach(|| {
             let object = RigidObject::new(pieces, props)?;
-            stable::imagine_stable_poses(&object, &params)
+            match &drop_rotations {
+                Some(r) => stable::stable_poses_from(&object, r, &params),
+                None => stable::imagine_stable_poses(&object, &params),
+            }
         })
         .map_err(|e| to_py_err(py, e))?;
 
@@ -653,26 +682,16 @@ fn imagine_sitting<'py>(
         .collect::<PyResult<Vec<_>>>()?;
     let props = mass_props(mass, &center_of_mass, &inertia)?;
     let mesh = mesh.as_ref().map(|(v, f)| mesh_data(v, f)).transpose()?;
-    let r = rotations.as_array();
+    let r = mat3s("rotations", &rotations)?;
     let t = vec3s("positions", &positions)?;
-    if r.ndim() != 3 || r.shape()[1..] != [3, 3] || r.shape()[0] != t.len() {
+    if r.len() != t.len() {
         return Err(PyValueError::new_err(format!(
-            "rotations must have shape (k, 3, 3) and positions (k, 3), got {:?} and ({}, 3)",
-            r.shape(),
+            "rotations and positions must have the same length, got {} and {}",
+            r.len(),
             t.len()
         )));
     }
-    let stable_poses: Vec<Pose> = (0..t.len())
-        .map(|i| {
-            let mut rows = [[0.0; 3]; 3];
-            for a in 0..3 {
-                for b in 0..3 {
-                    rows[a][b] = r[[i, a, b]];
-                }
-            }
-            Pose::new(mat_from_rows(rows), t[i])
-        })
-        .collect();
+    let stable_poses: Vec<Pose> = r.iter().zip(&t).map(|(&r, &t)| Pose::new(r, t)).collect();
     let params = SittingImaginationParams {
         n_yaw,
         n_positions,

@@ -448,7 +448,46 @@ pub fn imagine_stable_poses(
     params: &StablePoseParams,
 ) -> Result<StablePoseSet> {
     params.validate()?;
-    let orientations = params.drop_orientations();
+    drop_and_group(object, &params.drop_orientations(), params)
+}
+
+/// Drops the object from each of `rotations` (object frame → world, in place of the pitch-roll
+/// grid; `n_pitch` and `n_roll` are ignored) and groups the resting poses into cosets. This is
+/// how a method that proposes its own orientations (the OBB baselines, a registration) learns
+/// where the object comes to rest. Each drop's reported angles are the rotation's Z-Y-X pitch and
+/// roll.
+pub fn stable_poses_from(
+    object: &RigidObject,
+    rotations: &[Mat3],
+    params: &StablePoseParams,
+) -> Result<StablePoseSet> {
+    params.validate()?;
+    if rotations.is_empty() {
+        return Err(invalid_param("no drop rotation given"));
+    }
+    if let Some(i) = rotations
+        .iter()
+        .position(|r| !(r.is_finite() && (r.determinant() - 1.0).abs() < 1e-3))
+    {
+        return Err(invalid_param(format!(
+            "drop rotation {i} is not a proper rotation matrix"
+        )));
+    }
+    let orientations: Vec<(f64, f64, Mat3)> = rotations
+        .iter()
+        .map(|&r| {
+            let (_, pitch, roll) = zyx_angles(&r);
+            (pitch, roll, r)
+        })
+        .collect();
+    drop_and_group(object, &orientations, params)
+}
+
+fn drop_and_group(
+    object: &RigidObject,
+    orientations: &[(f64, f64, Mat3)],
+    params: &StablePoseParams,
+) -> Result<StablePoseSet> {
     let run = || -> Vec<DropOutcome> {
         orientations
             .par_iter()
@@ -465,8 +504,8 @@ pub fn imagine_stable_poses(
             .map_err(|e| EngineError::Simulation(format!("cannot start worker threads: {e}")))?
             .install(run)
     };
-    // Report the grid angles, not angles re-extracted from the matrix (those wrap differently).
-    for (d, &(b, g, _)) in drops.iter_mut().zip(&orientations) {
+    // Report the given angles, not angles re-extracted from the matrix (those wrap differently).
+    for (d, &(b, g, _)) in drops.iter_mut().zip(orientations) {
         d.pitch = b;
         d.roll = g;
     }

@@ -198,3 +198,22 @@ def test_users_mesh_is_not_modified():
     chairprep.imagine_stable_poses(mesh, n_pitch=3, n_roll=3)
     np.testing.assert_array_equal(mesh.vertices, before[0])
     np.testing.assert_array_equal(mesh.faces, before[1])
+
+
+def test_drop_rotations_settle_where_geometry_says():
+    # A 0.3 x 0.2 x 0.1 cuboid released flat on each face rests on it: its centre (the mesh
+    # origin) ends half the vertical extent above the table, and each drop keeps its own coset.
+    mesh = chairprep.objects.cuboid((0.3, 0.2, 0.1))
+    rotations = [np.eye(3), chairprep.rzyx(0, 0, np.pi / 2), chairprep.rzyx(0.3, np.pi / 2, 0)]
+    result = chairprep.imagine_stable_poses(mesh, drop_rotations=rotations)
+    assert result.n_drops == 3
+    heights = [result[c].height for c in result.drop_cosets]
+    np.testing.assert_allclose(heights, [0.05, 0.1, 0.15], atol=2e-3)
+    for R, c in zip(rotations, result.drop_cosets):
+        assert chairprep.perceptible_difference(result[c].rotation, R) < 0.02
+
+
+@pytest.mark.parametrize("bad", [np.eye(4), np.zeros((0, 3, 3)), [[np.nan] * 3] * 3, 2 * np.eye(3), "x"])
+def test_drop_rotations_are_validated(bad):
+    with pytest.raises(chairprep.InputError):
+        chairprep.imagine_stable_poses(chairprep.objects.cuboid(), drop_rotations=bad)

@@ -19,7 +19,7 @@ from . import _engine
 from .collision import DecompositionMethod, convex_pieces
 from .errors import InputError
 from .mesh import Mesh, load_mesh
-from .poses import perceptible_difference, pose_matrix, rzyx, zyx_angles
+from .poses import as_rotation, perceptible_difference, pose_matrix, rzyx, zyx_angles
 
 __all__ = ["StablePose", "StablePoseResult", "imagine_stable_poses"]
 
@@ -187,6 +187,7 @@ def imagine_stable_poses(
     max_angle: float = 0.05,
     max_height: float = 0.01,
     threads: int = 0,
+    drop_rotations=None,
 ) -> StablePoseResult:
     """Imagine every stable pose of an object on a table by dropping it in physics simulation.
 
@@ -219,6 +220,10 @@ def imagine_stable_poses(
         Coset tolerances Δφ_es (radians) and Δz_es (metres).
     threads : int
         Worker threads, 0 for all cores.
+    drop_rotations : (n, 3, 3) array_like, optional
+        Drop the object from these orientations (rotations of the mesh's file frame into the
+        world) instead of the ``n_pitch`` × ``n_roll`` grid, e.g. to see where a proposed
+        orientation comes to rest. ``result.drop_cosets[i]`` is the pose drop ``i`` settled in.
 
     Returns
     -------
@@ -248,12 +253,28 @@ def imagine_stable_poses(
         threads=_positive("threads", threads, 0, 1024, integer=True),
     )
 
+    engine_rotations = None
+    if drop_rotations is not None:
+        try:
+            R = np.array(drop_rotations, dtype=np.float64, copy=True)
+        except (TypeError, ValueError) as e:
+            raise InputError("drop_rotations must be an (n, 3, 3) array of numbers") from e
+        if R.ndim == 2:
+            R = R[None]
+        if R.ndim != 3 or R.shape[1:] != (3, 3) or len(R) == 0:
+            raise InputError(f"drop_rotations must have shape (n, 3, 3) with n >= 1, got {np.shape(drop_rotations)}")
+        if len(R) > 100_000:
+            raise InputError(f"at most 100000 drop_rotations, got {len(R)}")
+        R = np.array([as_rotation(r, f"drop_rotations[{i}]") for i, r in enumerate(R)])
+        # The engine drops the canonical frame: R_world_canonical = R_world_file R_file_canonical.
+        engine_rotations = R @ mesh.T_file_from_canonical[:3, :3]
+
     pieces = convex_pieces(mesh.vertices, mesh.faces, mesh.digest, method=decomposition)
     mp = mesh.mass_properties
     t0 = time.perf_counter()
     raw = _engine.imagine_stable_poses(
         list(pieces.pieces), float(mp.mass), np.asarray(mp.center_of_mass, np.float64),
-        np.asarray(mp.inertia, np.float64), **params,
+        np.asarray(mp.inertia, np.float64), drop_rotations=engine_rotations, **params,
     )
     seconds = time.perf_counter() - t0
 

@@ -200,3 +200,30 @@ fn invalid_parameters_are_errors_not_panics() {
         ));
     }
 }
+
+#[test]
+fn drops_from_given_rotations_rest_on_the_face_released_down() {
+    use chairprep_engine::pose::rzyx;
+    use chairprep_engine::stable::stable_poses_from;
+    use std::f64::consts::FRAC_PI_2;
+    // Released flat on a face, a box stays on it: its centre rests half that extent high.
+    let object = solid(box_mesh(Vec3::new(0.15, 0.1, 0.05)));
+    let rotations = [
+        rzyx(0.0, 0.0, 0.0),
+        rzyx(0.0, 0.0, FRAC_PI_2),
+        rzyx(0.4, FRAC_PI_2, 0.0),
+    ];
+    let set = stable_poses_from(&object, &rotations, &StablePoseParams::default()).unwrap();
+    assert_eq!(set.drops.len(), 3);
+    for (d, (r, h)) in set.drops.iter().zip(rotations.iter().zip([0.05, 0.1, 0.15])) {
+        let pose = &set.poses[d.coset.expect("settled")];
+        assert!((pose.height - h).abs() < 2e-3, "height {} vs {h}", pose.height);
+        assert!(perceptible_difference(&pose.pose.rotation, r) < 0.02);
+    }
+    let bad = [rzyx(0.0, 0.0, 0.0) * 2.0];
+    assert!(matches!(
+        stable_poses_from(&object, &bad, &StablePoseParams::default()),
+        Err(EngineError::InvalidParameter(_))
+    ));
+    assert!(stable_poses_from(&object, &[], &StablePoseParams::default()).is_err());
+}
