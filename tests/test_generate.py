@@ -12,10 +12,11 @@ import warnings
 import numpy as np
 import pytest
 import trimesh
-from scipy.spatial import ConvexHull
+from scipy.spatial import ConvexHull, Delaunay
 
+import chairprep
 from chairprep import load_mesh
-from chairprep.objects.generate import KINDS, GeneratedObject, generate, generate_set
+from chairprep.objects.generate import KINDS, GeneratedObject, Handle, generate, generate_set
 
 CHAIRS = ["four_leg_chair", "block_chair", "sled_chair", "armchair", "round_seat_chair"]
 NON_CHAIRS = ["stool", "bench", "table", "box", "crate", "bowl", "bucket", "cup", "shelf", "cubby", "bed"]
@@ -214,6 +215,226 @@ def test_upright_pose_stands_on_its_base(kind):
 
 
 # --------------------------------------------------------------------------------------------
+# Grasp handles under the seat
+# --------------------------------------------------------------------------------------------
+
+# Kinds whose handles hang from the underside of a seat slab (the block chair's from pockets).
+SLAB_SEATS = ["four_leg_chair", "sled_chair", "armchair", "round_seat_chair"]
+
+
+def split_handles(obj: GeneratedObject):
+    """(body parts, bar parts in tag_id order) of a chair generated with handles."""
+    bars, body = {}, []
+    for part in parts_of(obj.mesh):
+        match = [h.tag_id for h in obj.handles
+                 if np.allclose(part.bounds, [h.corners.min(axis=0), h.corners.max(axis=0)], rtol=0, atol=1e-12)]
+        if match:
+            bars[match[0]] = part
+        else:
+            body.append(part)
+    assert sorted(bars) == [0, 1, 2, 3]
+    return body, [bars[i] for i in range(4)]
+
+
+def interior_overlap(a_bounds, b_bounds) -> float:
+    """Smallest of the three axis overlaps of two boxes; <= 0 when their interiors are disjoint."""
+    return float(np.min(np.minimum(a_bounds[1], b_bounds[1]) - np.maximum(a_bounds[0], b_bounds[0])))
+
+
+def handle_box(h: Handle, lo, hi) -> np.ndarray:
+    """Mesh-frame bounds of the box lo-hi given in the handle frame (handles are axis-aligned)."""
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    points = corners @ h.pose[:3, :3].T + h.pose[:3, 3]
+    return np.array([points.min(axis=0), points.max(axis=0)])
+
+
+@pytest.mark.parametrize("kind", CHAIRS)
+@pytest.mark.parametrize("seed", SEEDS)
+def test_handles_fields_and_frames(kind, seed):
+    obj = generate(kind, seed)
+    assert isinstance(obj.handles, tuple) and len(obj.handles) == 4
+    assert [h.tag_id for h in obj.handles] == [0, 1, 2, 3]
+    for h in obj.handles:
+        assert isinstance(h, Handle)
+        assert h.pose.dtype == np.float64 and h.pose.shape == (4, 4) and not h.pose.flags.writeable
+        assert h.size.dtype == np.float64 and h.size.shape == (3,) and not h.size.flags.writeable
+        np.testing.assert_array_equal(h.pose[3], [0.0, 0.0, 0.0, 1.0])
+        R = h.pose[:3, :3]
+        np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
+        assert np.linalg.det(R) == pytest.approx(1.0, abs=1e-12)
+        np.testing.assert_allclose(R[:, 2], [0.0, 0.0, -1.0], atol=1e-12)  # the tag faces down
+        # A bar 6-8 cm long, 2 cm square in section; the tag fits on its bottom face.
+        assert 0.06 <= h.size[0] <= 0.08
+        np.testing.assert_allclose(h.size[1:], 0.02)
+        assert isinstance(h.tag_size, float) and 0.0 < h.tag_size <= min(h.size[:2])
+        np.testing.assert_allclose(h.tag_center, h.pose[:3, 3] + [0.0, 0.0, -h.size[2] / 2], atol=1e-12)
+    with pytest.raises(AttributeError):
+        obj.handles[0].tag_id = 7
+
+
+@pytest.mark.parametrize("kind", CHAIRS)
+def test_one_handle_near_each_corner_of_the_seat(kind):
+    for seed in SEEDS:
+        obj = generate(kind, seed)
+        p = obj.params
+        depth = p.get("seat_depth", p.get("seat_diameter"))
+        # The seat's front edge is the chair's, but for a sled's runners that may stick out.
+        centre = np.array([obj.mesh.bounds[1, 0] - p.get("rail_overhang", 0.0) - depth / 2, 0.0])
+        rel = np.array([h.pose[:2, 3] for h in obj.handles]) - centre
+        if kind == "round_seat_chair":
+            # At 90° steps from the front, counter-clockwise seen from above, under the seat.
+            angles = np.degrees(np.arctan2(rel[:, 1], rel[:, 0])) % 360
+            np.testing.assert_allclose(angles, [0.0, 90.0, 180.0, 270.0], atol=1e-9)
+            assert np.all(np.linalg.norm(rel, axis=1) > depth / 4)
+            corners = np.vstack([h.corners[:, :2] for h in obj.handles]) - centre
+            assert np.linalg.norm(corners, axis=1).max() < 0.95 * depth / 2  # inside the seat's polygon
+        else:
+            # Counter-clockwise seen from above from the front-left corner, one per corner: the
+            # bar's outer end within 6 cm of the seat's edges, and inside them.
+            np.testing.assert_array_equal(np.sign(rel), [[1, 1], [-1, 1], [-1, -1], [1, -1]])
+            half = np.array([depth / 2, p["seat_width"] / 2])
+            reach = np.array([np.abs(h.pose[:2, :2]) @ h.size[:2] / 2 for h in obj.handles])  # xy half-extents
+            outer = np.abs(rel) + reach
+            assert np.all(outer < half) and np.all(outer > half - 0.06), (obj.name, outer, half)
+
+
+@pytest.mark.parametrize("kind", CHAIRS)
+@pytest.mark.parametrize("seed", SEEDS)
+def test_handles_keep_bounding_boxes_and_lie_strictly_inside_the_hull(kind, seed):
+    obj, bare = generate(kind, seed), generate(kind, seed, handles=False)
+    np.testing.assert_allclose(obj.mesh.bounds, bare.mesh.bounds, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(np.sort(obj.mesh.bounding_box_oriented.primitive.extents),
+                               np.sort(bare.mesh.bounding_box_oriented.primitive.extents), rtol=0, atol=1e-6)
+    # Strictly inside the hull of the bare chair: the hull, and so every face the chair can rest
+    # on, is the same with handles as without.
+    hull_points = bare.mesh.convex_hull.vertices
+    hull = ConvexHull(hull_points)
+    corners = np.vstack([h.corners for h in obj.handles])
+    assert np.all(hull.equations[:, :3] @ corners.T + hull.equations[:, 3:] < -1e-4)
+    assert np.all(Delaunay(hull_points).find_simplex(corners) >= 0)
+
+
+@pytest.mark.parametrize("kind", CHAIRS)
+@pytest.mark.parametrize("seed", SEEDS)
+def test_chair_with_handles_is_closed_and_loads_without_warnings(kind, seed):
+    mesh = generate(kind, seed).mesh
+    assert mesh.is_watertight and mesh.is_winding_consistent
+    parts = parts_of(mesh)
+    assert all(p.is_watertight and p.volume > 0.0 for p in parts)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        loaded = load_mesh(mesh)
+    assert loaded.watertight
+    assert not [n for n in loaded.warnings if "overlap" in n or "voxel" in n], loaded.warnings
+    # Parts only touch, so the exact integrals are those of the parts added up.
+    assert loaded.mass_properties.method == "exact"
+    assert loaded.mass_properties.volume == pytest.approx(sum(p.volume for p in parts), rel=1e-9)
+
+
+@pytest.mark.parametrize("kind", CHAIRS)
+@pytest.mark.parametrize("seed", SEEDS)
+def test_handles_hang_from_the_seat_and_touch_nothing_else(kind, seed):
+    obj = generate(kind, seed)
+    body_parts, bars = split_handles(obj)
+    body = trimesh.util.concatenate(body_parts)
+    for h, bar in zip(obj.handles, bars):
+        top = bar.bounds[1, 2]
+        if kind in SLAB_SEATS:
+            assert top == pytest.approx(obj.params["seat_height"] - obj.params["seat_thickness"], abs=1e-9)
+        else:  # the block chair's handles hang from the ceiling of a pocket in its bottom
+            assert 0.0 < bar.bounds[0, 2] < top < obj.seat_height
+        # Face to face: straight up from all over the bar's bottom, the first thing above the
+        # bar is a downward face of the body at the height of the bar's top.
+        (x0, y0), (x1, y1) = bar.bounds[0, :2] + 1e-3, bar.bounds[1, :2] - 1e-3
+        starts = np.array([[x, y, bar.bounds[0, 2]] for x, y in
+                           [((x0 + x1) / 2, (y0 + y1) / 2), (x0, y0), (x0, y1), (x1, y0), (x1, y1)]])
+        hits, rays, tris = body.ray.intersects_location(starts, np.tile([0.0, 0.0, 1.0], (5, 1)))
+        for i in range(5):
+            first = np.argmin(hits[rays == i, 2])
+            assert hits[rays == i][first, 2] == pytest.approx(top, abs=1e-9)
+            np.testing.assert_allclose(body.face_normals[tris[rays == i][first]], [0.0, 0.0, -1.0], atol=1e-9)
+        # The bar shares no volume with any other part (box bounds cover cylinders and slabs).
+        for part in body_parts + [b for b in bars if b is not bar]:
+            assert interior_overlap(bar.bounds, part.bounds) <= 1e-9, (obj.name, h.tag_id)
+        # Room for a parallel-jaw grasp: a 2 cm x 1 cm finger each side of the bar, from its top to
+        # 2 cm below it, is clear of the body.
+        size = h.size
+        for side in (-1, 1):
+            y_near, y_far = side * (size[1] / 2 + 0.002), side * (size[1] / 2 + 0.012)
+            finger = handle_box(h, [-0.01, min(y_near, y_far), -size[2] / 2],
+                                [0.01, max(y_near, y_far), size[2] / 2 + 0.02])
+            for part in body_parts:
+                assert interior_overlap(finger, part.bounds) <= 1e-9, (obj.name, h.tag_id, side)
+
+
+@pytest.mark.parametrize("kind", CHAIRS)
+@pytest.mark.parametrize("seed", SEEDS)
+def test_tags_are_seen_and_reached_from_below(kind, seed):
+    obj = generate(kind, seed)
+    for h in obj.handles:
+        # The centre and the corners of the tag, just below the bar.
+        a = h.tag_size / 2
+        points = np.array([[0.0, 0.0], [-a, -a], [-a, a], [a, -a], [a, a]])
+        local = np.column_stack([points, np.full(5, h.size[2] / 2 + 1e-6)])
+        origins = local @ h.pose[:3, :3].T + h.pose[:3, 3]
+        assert not obj.mesh.ray.intersects_any(origins, np.tile([0.0, 0.0, -1.0], (5, 1))).any(), obj.name
+
+
+@pytest.mark.parametrize("kind", CHAIRS)
+def test_handles_are_deterministic_and_change_nothing_else(kind):
+    for seed in SEEDS:
+        a, b, bare = generate(kind, seed), generate(kind, seed), generate(kind, seed, handles=False)
+        for ha, hb in zip(a.handles, b.handles):
+            np.testing.assert_array_equal(ha.pose, hb.pose)
+        assert a.params == bare.params and a.seat_height == bare.seat_height
+        assert bare.handles == ()
+        if kind != "block_chair":
+            # The bars come after the bare chair's parts, which are left exactly as they were.
+            n = len(bare.mesh.vertices)
+            np.testing.assert_array_equal(a.mesh.vertices[:n], bare.mesh.vertices)
+            np.testing.assert_array_equal(a.mesh.faces[:len(bare.mesh.faces)], bare.mesh.faces)
+            assert len(parts_of(a.mesh)) == len(parts_of(bare.mesh)) + 4
+        else:
+            # The bare block chair is a solid block and its back; the pockets only hollow it.
+            assert len(parts_of(bare.mesh)) == 2
+            assert a.mesh.convex_hull.volume == pytest.approx(bare.mesh.convex_hull.volume, rel=1e-9)
+            assert a.mesh.volume < bare.mesh.volume
+    np.testing.assert_array_equal(generate_set([kind], handles=False)[0].mesh.vertices,
+                                  generate(kind, 0, handles=False).mesh.vertices)
+
+
+@pytest.mark.parametrize("kind", NON_CHAIRS)
+def test_non_chairs_have_no_handles(kind):
+    for seed in SEEDS:
+        a, b = generate(kind, seed), generate(kind, seed, handles=False)
+        assert a.handles == () and b.handles == ()
+        np.testing.assert_array_equal(a.mesh.vertices, b.mesh.vertices)
+        np.testing.assert_array_equal(a.mesh.faces, b.mesh.faces)
+        assert a.params == b.params
+
+
+@pytest.mark.parametrize("kind", CHAIRS)
+def test_handles_do_not_change_the_stable_poses(kind):
+    with_handles = chairprep.imagine_stable_poses(generate(kind, 0).mesh, n_pitch=12, n_roll=12)
+    bare = chairprep.imagine_stable_poses(generate(kind, 0, handles=False).mesh, n_pitch=12, n_roll=12)
+    assert with_handles.n_settled == bare.n_settled == 144
+    for result, other in ((with_handles, bare), (bare, with_handles)):
+        for pose in result:
+            if pose.probability > 0.05:
+                assert other.find(pose.rotation, pose.height) is not None, (kind, pose.to_dict())
+
+
+def test_handle_arrays_are_read_only_copies():
+    pose = np.eye(4)
+    h = Handle(pose=pose, size=[0.07, 0.02, 0.02], tag_size=0.016, tag_id=2)
+    pose[0, 3] = 1.0
+    assert h.pose[0, 3] == 0.0 and not h.pose.flags.writeable
+    assert h.corners.shape == (8, 3)
+    with pytest.raises(ValueError, match="pose"):
+        Handle(pose=np.eye(3), size=[0.07, 0.02, 0.02], tag_size=0.016, tag_id=0)
+
+
+# --------------------------------------------------------------------------------------------
 # Errors
 # --------------------------------------------------------------------------------------------
 
@@ -231,6 +452,14 @@ def test_bad_seed(seed):
         generate("cup", seed)
     with pytest.raises(ValueError, match="seed must be a non-negative integer"):
         generate_set(seed=seed)
+
+
+@pytest.mark.parametrize("handles", ["no", 0, None])
+def test_bad_handles_flag(handles):
+    with pytest.raises(ValueError, match="handles must be True or False"):
+        generate("four_leg_chair", 0, handles=handles)
+    with pytest.raises(ValueError, match="handles must be True or False"):
+        generate_set(handles=handles)
 
 
 def test_bad_per_kind():

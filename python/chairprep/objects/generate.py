@@ -6,9 +6,20 @@ of closed, outward-oriented parts -- boxes, cylinders and surfaces of revolution
 face to face (or along an edge), so the whole is closed and its exact mass properties are the sum
 of its parts'. Chairs face +x: a sitter looks along +x, the backrest is at -x.
 
+Like the chairs of the paper this project reproduces (Meng et al., "Prepare the Chair for the
+Bear!"), every chair has four grasp handles under its seat (:class:`Handle`): small bars that
+hang from the seat's underside near its corners, each with a fiducial tag on its bottom face, by
+which a parallel-jaw gripper picks the chair up to reorient it and perception tracks its pose.
+They stay strictly inside the convex hull of the chair without them, so they change neither its
+bounding boxes nor the faces it can rest on. The block chair, a solid cube under its seat, gets
+four pockets cut into its bottom for them (see :func:`generate`). ``generate(..., handles=False)``
+gives the bare chair.
+
 All dimensions are drawn from ``numpy.random.default_rng([seed, crc32(kind)])`` within realistic
 child-size ranges, so the same kind and seed give the same vertices, while different kinds with
 the same seed get independent dimensions (not, say, the same seat height for every chair).
+Handles have fixed sizes and are placed from those dimensions without drawing from the
+generator, so they never change the dimensions of the chair they are added to.
 """
 
 from __future__ import annotations
@@ -22,11 +33,76 @@ import trimesh
 
 from ..errors import InputError
 
-__all__ = ["KINDS", "GeneratedObject", "generate", "generate_set"]
+__all__ = ["KINDS", "GeneratedObject", "Handle", "generate", "generate_set"]
 
 # Polygon resolution of round parts: enough to look round, few enough faces to simulate fast.
 _CYLINDER_SECTIONS = 20
 _REVOLVE_SECTIONS = 40
+
+# Grasp handles, metres. A 7 cm bar leaves room along it for a gripper's 2 cm wide fingers
+# wherever the tag's detection puts them; 2 cm across is well within a Franka hand's stroke.
+_HANDLE_SIZE = (0.07, 0.02, 0.02)  # along the bar, across it (the grasp width), its height
+_TAG_SIZE = 0.016  # a 2 mm margin, so the tag's black border does not run off the bar's edges
+_HANDLE_END_GAP = 0.01  # from a bar's end to a leg or upright: fingers close across, not along
+_HANDLE_SIDE_GAP = 0.02  # beside a bar, outboard: room for a finger
+# Pockets of the block chair: room for fingers beside and below the bar, and a wall between
+# the pocket and the block's outside so that the outside stays as it is.
+_POCKET_BELOW = 0.03
+_POCKET_WALL = 0.02
+
+
+def _read_only(value, shape, name) -> np.ndarray:
+    array = np.array(value, dtype=np.float64)  # a copy: the caller's array stays writable
+    if array.shape != shape or not np.all(np.isfinite(array)):
+        raise InputError(f"{name} must be a finite array of shape {shape}, got {np.shape(value)}")
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True, eq=False)
+class Handle:
+    """A grasp handle under a chair's seat: a box-shaped bar with a square fiducial tag.
+
+    Frame of a handle: the origin is at the centre of the bar; z is the outward normal of the
+    tag face, the bar's bottom face, so it points down, away from the seat's underside (mesh -z
+    when the chair is upright); x runs along the bar; y = z × x is the direction across the bar,
+    in which a parallel-jaw gripper approaching along -z closes its fingers. Metres.
+
+    Attributes
+    ----------
+    pose : (4, 4) float64
+        Homogeneous transform from the handle frame to the object's mesh frame. Read-only.
+    size : (3,) float64
+        Extents of the bar along its own x, y and z, metres. Read-only.
+    tag_size : float
+        Edge length of the square tag centred on the bar's bottom face (the face at
+        z = +size[2] / 2 of the handle frame), metres; its edges are parallel to x and y.
+    tag_id : int
+        0..3, unique per chair, counter-clockwise seen from above, starting at the front: at the
+        front-left (+x, +y) corner of a rectangular seat, at the front (+x) of a round one.
+    """
+
+    pose: np.ndarray
+    size: np.ndarray
+    tag_size: float
+    tag_id: int
+
+    def __post_init__(self):
+        object.__setattr__(self, "pose", _read_only(self.pose, (4, 4), "Handle.pose"))
+        object.__setattr__(self, "size", _read_only(self.size, (3,), "Handle.size"))
+        object.__setattr__(self, "tag_size", float(self.tag_size))
+        object.__setattr__(self, "tag_id", int(self.tag_id))
+
+    @property
+    def tag_center(self) -> np.ndarray:
+        """(3,) centre of the tag (the bar's bottom face) in the mesh frame, metres."""
+        return self.pose[:3, :3] @ [0.0, 0.0, self.size[2] / 2] + self.pose[:3, 3]
+
+    @property
+    def corners(self) -> np.ndarray:
+        """(8, 3) corners of the bar in the mesh frame, metres."""
+        signs = np.array([(x, y, z) for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=np.float64)
+        return (signs * self.size / 2) @ self.pose[:3, :3].T + self.pose[:3, 3]
 
 
 @dataclass(frozen=True, eq=False)
@@ -40,7 +116,8 @@ class GeneratedObject:
     kind, label : str
         The kind (a key of :data:`KINDS`) and its label, ``"chair"`` or ``"non_chair"``.
     mesh : trimesh.Trimesh
-        Closed mesh in metres, z up, upright on z = 0, footprint centred at x = y = 0.
+        Closed mesh in metres, z up, upright on z = 0, footprint centred at x = y = 0; a chair's
+        includes the bars of its ``handles``.
     upright_rotation : (3, 3) float64
         Rotation from the mesh frame to the upright pose: the identity, as meshes are generated
         upright. Read-only.
@@ -51,6 +128,9 @@ class GeneratedObject:
         Height of the top of the seat in metres, for chairs, stools and benches; else None.
     params : dict
         The sampled dimensions in metres (angles in degrees, counts as ints).
+    handles : tuple of Handle
+        The four grasp handles under a chair's seat, by ``tag_id``, when their geometry is part
+        of ``mesh``; empty for non-chairs and for chairs generated with ``handles=False``.
     """
 
     name: str
@@ -61,6 +141,7 @@ class GeneratedObject:
     front: np.ndarray | None
     seat_height: float | None
     params: dict
+    handles: tuple[Handle, ...] = ()
 
 
 # --------------------------------------------------------------------------------------------
@@ -147,6 +228,63 @@ def _backrest(rng, x_rear: float, width: float, seat_height: float, max_slant: f
     return mesh, {"back_height": back_height, "back_thickness": thickness, "back_slant_deg": slant}
 
 
+def _handle_pose(x: float, y: float, along, z_top: float) -> np.ndarray:
+    """Pose of a handle whose bar hangs from an underside at height ``z_top``, centred under
+    (x, y), running along the horizontal unit axis ``along`` (a mesh axis, so the bar is an
+    axis-aligned box)."""
+    ax = np.array([along[0], along[1], 0.0])
+    az = np.array([0.0, 0.0, -1.0])
+    T = np.eye(4)
+    T[:3, :3] = np.column_stack([ax, np.cross(az, ax), az])
+    T[:3, 3] = [x, y, z_top - _HANDLE_SIZE[2] / 2]
+    return T
+
+
+def _corner_handles(x: float, y: float, z_top: float) -> list[np.ndarray]:
+    """Handles under (±x, ±y), bars along x, counter-clockwise from the front-left corner."""
+    signs = ((1, 1), (-1, 1), (-1, -1), (1, -1))
+    return [_handle_pose(sx * x, sy * y, (1.0, 0.0), z_top) for sx, sy in signs]
+
+
+def _ring_handles(radius: float, z_top: float) -> list[np.ndarray]:
+    """Handles at 90° steps on a circle from the front (+x), bars tangential."""
+    # Exact axes (cos 90° is not 0 in floating point), so the bars stay axis-aligned boxes.
+    axes = [(1, 0), (0, 1), (-1, 0), (0, -1)]
+    return [_handle_pose(radius * c, radius * s, (-s, c), z_top) for c, s in axes]
+
+
+def _handle_footprint(T: np.ndarray, end_gap: float = 0.0, side_gap: float = 0.0):
+    """Axis-aligned xy (lo, hi) of a handle's bar, grown by the gaps along and across it."""
+    half = np.abs(T[:2, :2]) @ (np.array(_HANDLE_SIZE[:2]) / 2 + [end_gap, side_gap])
+    return T[:2, 3] - half, T[:2, 3] + half
+
+
+def _handle_bar(T: np.ndarray) -> trimesh.Trimesh:
+    """The bar of a handle at pose ``T`` (from :func:`_handle_pose`)."""
+    lo, hi = _handle_footprint(T)
+    z = T[2, 3]
+    return _box([lo[0], lo[1], z - _HANDLE_SIZE[2] / 2], [hi[0], hi[1], z + _HANDLE_SIZE[2] / 2])
+
+
+def _block_with_pockets(lo, hi, pockets, depth: float) -> list[trimesh.Trimesh]:
+    """Box ``lo``-``hi`` with rectangular pockets, xy (lo, hi) pairs, cut ``depth`` into its bottom.
+
+    A box above the pockets' ceiling stands on a layer of boxes around them, all touching face
+    to face; the pockets must lie inside the box and not overlap one another.
+    """
+    z0, ceiling = lo[2], lo[2] + depth
+    parts = [_box([lo[0], lo[1], ceiling], hi)]
+    xs = np.unique([lo[0], hi[0]] + [p[k][0] for p in pockets for k in (0, 1)])
+    for x0, x1 in zip(xs[:-1], xs[1:]):
+        # Across each strip between x edges, the layer is solid except under the pockets it crosses.
+        holes = sorted((p[0][1], p[1][1]) for p in pockets if p[0][0] <= x0 and x1 <= p[1][0])
+        edges = [lo[1]] + [y for hole in holes for y in hole] + [hi[1]]
+        for y0, y1 in zip(edges[0::2], edges[1::2]):
+            if y1 > y0:
+                parts.append(_box([x0, y0, z0], [x1, y1, ceiling]))
+    return parts
+
+
 def _seat_dims(rng) -> dict:
     return {"seat_width": rng.uniform(0.26, 0.36), "seat_depth": rng.uniform(0.26, 0.36),
             "seat_height": rng.uniform(0.22, 0.32), "seat_thickness": rng.uniform(0.02, 0.04)}
@@ -157,29 +295,51 @@ def _seat_dims(rng) -> dict:
 # --------------------------------------------------------------------------------------------
 
 
-def _four_leg_chair(rng):
+# Each chair builder returns (parts, params, handle poses in the builder's frame); ``handles``
+# says whether the handles will be added, so that a body can make room for them.
+
+
+def _legged_handles(p: dict, handles: bool) -> list[np.ndarray]:
+    """Handles under a rectangular seat on corner legs: between the legs along x, a finger's
+    room in from the sides."""
+    if not handles:
+        return []
+    x = p["seat_depth"] / 2 - p["leg"] - _HANDLE_END_GAP - _HANDLE_SIZE[0] / 2
+    y = p["seat_width"] / 2 - _HANDLE_SIDE_GAP - _HANDLE_SIZE[1] / 2
+    return _corner_handles(x, y, p["seat_height"] - p["seat_thickness"])
+
+
+def _four_leg_chair(rng, handles):
     p = _seat_dims(rng)
     p["leg"] = rng.uniform(0.025, 0.04)
     w, d, h, t = p["seat_width"], p["seat_depth"], p["seat_height"], p["seat_thickness"]
     back, bp = _backrest(rng, -d / 2, w, h, 15.0)
     p.update(bp)
     parts = _slab_on_legs(d, w, p["leg"], h, t) + [back]
-    return parts, p
+    return parts, p, _legged_handles(p, handles)
 
 
-def _block_chair(rng):
+def _block_chair(rng, handles):
     p = _seat_dims(rng)
     w, d, h = p["seat_width"], p["seat_depth"], p["seat_height"]
     del p["seat_thickness"]  # the seat is the top of a solid block
     p["back_height"] = rng.uniform(0.22, 0.35)
     p["back_thickness"] = rng.uniform(0.03, 0.06)
     # Like a kiddie cube chair, the back runs down to the floor behind the block.
-    parts = [_box([-d / 2, -w / 2, 0.0], [d / 2, w / 2, h]),
-             _box([-d / 2 - p["back_thickness"], -w / 2, 0.0], [-d / 2, w / 2, h + p["back_height"]])]
-    return parts, p
+    back = _box([-d / 2 - p["back_thickness"], -w / 2, 0.0], [-d / 2, w / 2, h + p["back_height"]])
+    if not handles:
+        return [_box([-d / 2, -w / 2, 0.0], [d / 2, w / 2, h]), back], p, []
+    # Nothing under a solid block can be grasped, so the handles hang in pockets in its bottom,
+    # with room for fingers beside and below the bar and a wall left to the block's outside.
+    depth = _POCKET_BELOW + _HANDLE_SIZE[2]
+    x = d / 2 - _POCKET_WALL - _HANDLE_END_GAP - _HANDLE_SIZE[0] / 2
+    y = w / 2 - _POCKET_WALL - _HANDLE_SIDE_GAP - _HANDLE_SIZE[1] / 2
+    poses = _corner_handles(x, y, depth)
+    pockets = [_handle_footprint(T, _HANDLE_END_GAP, _HANDLE_SIDE_GAP) for T in poses]
+    return _block_with_pockets([-d / 2, -w / 2, 0.0], [d / 2, w / 2, h], pockets, depth) + [back], p, poses
 
 
-def _sled_chair(rng):
+def _sled_chair(rng, handles):
     p = _seat_dims(rng)
     w, d, h, t = p["seat_width"], p["seat_depth"], p["seat_height"], p["seat_thickness"]
     p["rail_width"] = rng.uniform(0.02, 0.035)
@@ -197,10 +357,16 @@ def _sled_chair(rng):
         # Uprights stand inside the rail's width, from its top to the seat's underside.
         for x0 in (-d / 2, d / 2 - u):
             parts.append(_box([x0, y0, rh], [x0 + u, y1, h - t]))
-    return parts, p
+    poses = []
+    if handles:
+        # Between the uprights, and inboard of the runners so that nothing is under the tags.
+        x = d / 2 - u - _HANDLE_END_GAP - _HANDLE_SIZE[0] / 2
+        y = w / 2 - rw - _HANDLE_SIDE_GAP - _HANDLE_SIZE[1] / 2
+        poses = _corner_handles(x, y, h - t)
+    return parts, p, poses
 
 
-def _armchair(rng):
+def _armchair(rng, handles):
     p = _seat_dims(rng)
     w, d, h, t = p["seat_width"], p["seat_depth"], p["seat_height"], p["seat_thickness"]
     p["leg"] = rng.uniform(0.025, 0.04)
@@ -217,10 +383,11 @@ def _armchair(rng):
         y0, y1 = sorted((sy * w / 2, sy * (w / 2 - aw)))
         parts.append(_box([x_back, y0, top - at], [d / 2, y1, top]))
         parts.append(_box([d / 2 - aw, y0, h], [d / 2, y1, top - at]))  # front post
-    return parts, p
+    # The armrests and their posts stand on the seat: under it there are only the legs.
+    return parts, p, _legged_handles(p, handles)
 
 
-def _round_seat_chair(rng):
+def _round_seat_chair(rng, handles):
     p = _seat_dims(rng)
     del p["seat_width"], p["seat_depth"]
     p["seat_diameter"] = rng.uniform(0.26, 0.36)
@@ -234,7 +401,9 @@ def _round_seat_chair(rng):
     p.update(bp, back_width=width)
     parts = _round_legs(0.75 * r, p["leg_radius"], 4, h - t, np.pi / 4)
     parts += [_cylinder(r, h - t, h), back]
-    return parts, p
+    # Midway between the legs (at 45° + k 90°), on their circle: a bar's end stays more than a
+    # centimetre from a leg, and its outer corners well inside the seat's edge.
+    return parts, p, _ring_handles(0.75 * r, h - t) if handles else []
 
 
 # --------------------------------------------------------------------------------------------
@@ -390,7 +559,13 @@ def _check_seed(seed) -> int:
     return int(seed)
 
 
-def generate(kind: str, seed: int = 0) -> GeneratedObject:
+def _check_handles(handles) -> bool:
+    if not isinstance(handles, (bool, np.bool_)):
+        raise InputError(f"handles must be True or False, got {handles!r}")
+    return bool(handles)
+
+
+def generate(kind: str, seed: int = 0, handles: bool = True) -> GeneratedObject:
     """Generate one object of ``kind`` with dimensions drawn from a generator seeded by ``seed``.
 
     Parameters
@@ -399,29 +574,53 @@ def generate(kind: str, seed: int = 0) -> GeneratedObject:
         A key of :data:`KINDS`.
     seed : int, default 0
         Non-negative integer; the same kind and seed give identical vertices.
+    handles : bool, default True
+        Give a chair its four grasp handles (see :class:`Handle`): bars 7 cm long, 2 cm
+        across and 2 cm high, each with a 1.6 cm tag, that hang from the seat's underside
+        near its corners (at 90° steps under a round seat), touching it face to face, clear
+        of legs, uprights and runners, with nothing below their tags. The block chair is
+        solid under its seat, so it gets a pocket 5 cm deep cut into its bottom for each
+        handle, and the bar hangs from the pocket's ceiling; the outside of the block is
+        unchanged. The handles lie strictly inside the convex hull of the chair without them.
+        With False, the mesh is that of the bare chair and ``GeneratedObject.handles`` is
+        empty. No effect on non-chairs. The sampled dimensions (``params``) are the same
+        either way.
 
     Returns
     -------
     GeneratedObject
         A closed mesh in metres, z up, upright on z = 0 with its footprint centred at
-        x = y = 0, and its ground truth (label, front, seat height, sampled dimensions).
+        x = y = 0, and its ground truth (label, front, seat height, sampled dimensions,
+        handles).
 
     Raises
     ------
     InputError (a ValueError)
-        Unknown ``kind``, or ``seed`` not a non-negative integer.
+        Unknown ``kind``, ``seed`` not a non-negative integer, or ``handles`` not a bool.
     """
     if kind not in _BUILDERS:
         raise InputError(f"unknown object kind {kind!r}; choose one of {sorted(KINDS)}")
     seed = _check_seed(seed)
+    handles = _check_handles(handles)
     # The kind joins the seed so that a set generated with one seed does not repeat the same
     # first draws (seat width, depth, height) in every kind; crc32 is stable across runs.
     rng = np.random.default_rng([seed, zlib.crc32(kind.encode())])
-    parts, params = _BUILDERS[kind](rng)
+    if kind in _CHAIRS:
+        parts, params, poses = _CHAIRS[kind](rng, handles)
+        parts = parts + [_handle_bar(T) for T in poses]
+    else:
+        (parts, params), poses = _NON_CHAIRS[kind](rng), []
     mesh = trimesh.util.concatenate(parts)
     # Parts are built about the origin; the back or a rail can shift the footprint off-centre.
+    # Handles lie inside the hull of the rest, so they do not move the bounds.
     low, high = mesh.bounds
-    mesh.apply_translation([-(low[0] + high[0]) / 2, -(low[1] + high[1]) / 2, -low[2]])
+    shift = np.array([-(low[0] + high[0]) / 2, -(low[1] + high[1]) / 2, -low[2]])
+    mesh.apply_translation(shift)
+    handle_list = []
+    for tag_id, T in enumerate(poses):
+        T = T.copy()
+        T[:3, 3] += shift
+        handle_list.append(Handle(pose=T, size=_HANDLE_SIZE, tag_size=_TAG_SIZE, tag_id=tag_id))
     params = {k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in params.items()}
     chair = KINDS[kind] == "chair"
     front = np.array([1.0, 0.0, 0.0]) if chair else None
@@ -431,10 +630,11 @@ def generate(kind: str, seed: int = 0) -> GeneratedObject:
             array.setflags(write=False)
     return GeneratedObject(
         name=f"{kind}_s{seed}", kind=kind, label=KINDS[kind], mesh=mesh, upright_rotation=rotation,
-        front=front, seat_height=params["seat_height"] if kind in _SEATED else None, params=params)
+        front=front, seat_height=params["seat_height"] if kind in _SEATED else None, params=params,
+        handles=tuple(handle_list))
 
 
-def generate_set(kinds=None, per_kind: int = 1, seed: int = 0) -> list[GeneratedObject]:
+def generate_set(kinds=None, per_kind: int = 1, seed: int = 0, handles: bool = True) -> list[GeneratedObject]:
     """Generate ``per_kind`` objects of each kind, deterministically.
 
     Object ``i`` of every kind uses seed ``seed + i``. Meshes are in metres, z up, upright on
@@ -448,6 +648,8 @@ def generate_set(kinds=None, per_kind: int = 1, seed: int = 0) -> list[Generated
         Number of objects per kind (non-negative).
     seed : int, default 0
         First seed, a non-negative integer.
+    handles : bool, default True
+        Whether chairs get their grasp handles (see :func:`generate`).
 
     Returns
     -------
@@ -455,7 +657,8 @@ def generate_set(kinds=None, per_kind: int = 1, seed: int = 0) -> list[Generated
         Grouped by kind, in the order of ``kinds``.
     """
     seed = _check_seed(seed)
+    handles = _check_handles(handles)
     if isinstance(per_kind, bool) or not isinstance(per_kind, numbers.Integral) or per_kind < 0:
         raise InputError(f"per_kind must be a non-negative integer, got {per_kind!r}")
     kinds = list(KINDS) if kinds is None else ([kinds] if isinstance(kinds, str) else list(kinds))
-    return [generate(kind, seed + i) for kind in kinds for i in range(int(per_kind))]
+    return [generate(kind, seed + i, handles) for kind in kinds for i in range(int(per_kind))]
