@@ -51,6 +51,7 @@ GRID = {
     "c_min": [4.0, 8.0],
     "s_max": [1.0, 2.0],
     "ss_min": [0.0, 0.5],
+    "height_min_frac": [0.15, 0.2, 0.25, 0.3],
 }
 N_MINS = [0, 1, 2]
 
@@ -113,14 +114,23 @@ def main(argv=None) -> int:
     ap.add_argument("--orientations", type=int, default=2, help="initial orientations per reference chair")
     ap.add_argument("--per-kind", type=int, default=1, help="generated objects per kind")
     ap.add_argument("--json", type=Path, help="write the results here")
+    ap.add_argument("--substeps", type=int, default=4, help="solver substeps of the sitting drops")
+    ap.add_argument("--n-positions", type=int, default=6, help="drop positions per orientation")
+    ap.add_argument("--position-step", type=float, default=0.05, help="their spacing / smallest OBB extent")
+    ap.add_argument("--max-time", type=float, default=2.5, help="simulated seconds per drop")
+    ap.add_argument("--only", nargs="+", help="objects whose name starts with one of these")
     args = ap.parse_args(argv)
+    physics = dict(substeps=args.substeps, n_positions=args.n_positions, position_step=args.position_step,
+                   max_time=args.max_time)
 
     runs = []
     t0 = time.perf_counter()
     for name, mesh, label, check in objects(args.orientations, args.per_kind):
+        if args.only and not any(name.startswith(o) for o in args.only):
+            continue
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)
-            im = chairprep.imagine(mesh)
+            im = chairprep.imagine(mesh, **physics)
         runs.append((name, label, check, im))
         print(f"imagined {name:28s} {label:9s} {im.timings['total']:6.1f} s  N_s {list(im.correct_sittings)}", flush=True)
     print(f"{len(runs)} objects in {time.perf_counter() - t0:.0f} s")
@@ -145,8 +155,9 @@ def main(argv=None) -> int:
     (right, margin), sam, n_min = best
     report("best", sam, n_min)
     if args.json:
-        args.json.write_text(json.dumps({"best": {"sam": sam, "n_min": n_min, "right": right, "of": len(runs),
-                                                  "margin": margin}}, indent=2))
+        args.json.write_text(json.dumps({"best": {"sam": sam, "n_min": int(n_min), "right": int(right),
+                                                  "of": len(runs), "margin": int(margin)},
+                                         "physics": physics}, indent=2))
     return 0
 
 

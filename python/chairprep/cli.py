@@ -104,8 +104,12 @@ def _cmd_examples(args) -> int:
 def _cmd_dataset_generate(args) -> int:
     from .datasets import write_generated
 
+    per_kind = args.per_kind
+    if args.per_chair_kind is not None or args.per_non_chair_kind is not None:
+        per_kind = {"chair": per_kind if args.per_chair_kind is None else args.per_chair_kind,
+                    "non_chair": per_kind if args.per_non_chair_kind is None else args.per_non_chair_kind}
     try:
-        ds = write_generated(args.out, kinds=args.kinds, per_kind=args.per_kind, seed=args.seed,
+        ds = write_generated(args.out, kinds=args.kinds, per_kind=per_kind, seed=args.seed,
                              overwrite=args.overwrite)
     except OSError as e:
         print(f"chairprep: error: cannot write {args.out}: {e}", file=sys.stderr)
@@ -131,6 +135,38 @@ def _cmd_dataset_show(args) -> int:
     for r in [header, *rows]:
         print("  ".join(c.ljust(w) if i != 3 else c.rjust(w) for i, (c, w) in enumerate(zip(r[:4], widths)))
               + "  " + r[4])
+    return 0
+
+
+def _cmd_evaluate(args) -> int:
+    from .evaluation import evaluate
+
+    bar = None
+    if not args.quiet:
+        from tqdm import tqdm
+
+        bar = tqdm(total=0, unit="trial", desc="evaluating", file=sys.stderr, leave=False)
+
+    def progress(done: int, total: int) -> None:
+        if bar is not None:
+            bar.total = total
+            bar.n = done
+            bar.refresh()
+
+    try:
+        report = evaluate(args.dataset, methods=args.methods, trials=args.trials, seed=args.seed,
+                          executor=args.executor, workers=args.workers, ray_address=args.ray_address,
+                          progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    print(report.markdown(per_object=not args.summary_only))
+    if args.json:
+        Path(args.json).write_text(report.to_json(indent=2))
+        print(f"wrote {args.json}")
+    if args.markdown:
+        Path(args.markdown).write_text(report.markdown() + "\n")
+        print(f"wrote {args.markdown}")
     return 0
 
 
@@ -197,6 +233,9 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--kinds", nargs="+", metavar="KIND", choices=list(KINDS),
                      help=f"kinds to generate (default all): {', '.join(KINDS)}")
     gen.add_argument("--per-kind", type=int, default=1, help="objects per kind, seeds S, S+1, ... (default 1)")
+    gen.add_argument("--per-chair-kind", type=int, metavar="N", help="objects per chair kind (default --per-kind)")
+    gen.add_argument("--per-non-chair-kind", type=int, metavar="N",
+                     help="objects per non-chair kind (default --per-kind)")
     gen.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
     gen.add_argument("--overwrite", action="store_true", help="write into a non-empty folder")
     gen.set_defaults(func=_cmd_dataset_generate)
@@ -206,6 +245,30 @@ def build_parser() -> argparse.ArgumentParser:
                                          "height is the upright height of the mesh origin.")
     show.add_argument("path", metavar="PATH", help="dataset folder")
     show.set_defaults(func=_cmd_dataset_show)
+
+    from .baselines import METHODS
+    from .evaluation import DEFAULT_METHODS, EXECUTORS
+
+    ev = sub.add_parser("evaluate", help="evaluate functional-pose prediction and classification (Table I)",
+                        description="Hand every object of a dataset over in --trials seeded random orientations "
+                                    "to each method, judge the functional pose by the authors' criterion and the "
+                                    "classification by the label, and print the paper's Table I for this data, "
+                                    "then per-object rows.")
+    ev.add_argument("dataset", metavar="DATASET", help="dataset folder (see `chairprep dataset`)")
+    ev.add_argument("--trials", type=int, default=5, help="random initial orientations per object (default 5)")
+    ev.add_argument("--methods", nargs="+", metavar="METHOD", default=list(DEFAULT_METHODS),
+                    choices=[m for m in METHODS if METHODS[m].predict is not None],
+                    help=f"methods to run (default all): {', '.join(DEFAULT_METHODS)}")
+    ev.add_argument("--seed", type=int, default=0, help="seed of the orientations and methods (default 0)")
+    ev.add_argument("--executor", default="process", choices=list(EXECUTORS),
+                    help="worker processes (default), this process, or a Ray cluster")
+    ev.add_argument("--workers", type=int, help="worker processes or local Ray CPUs (default: CPU count)")
+    ev.add_argument("--ray-address", metavar="ADDR", help="Ray cluster to join (default: start a local one)")
+    ev.add_argument("--json", metavar="OUT", help="write every trial and the summary as JSON to OUT")
+    ev.add_argument("--markdown", metavar="OUT.md", help="write the tables as Markdown to OUT.md")
+    ev.add_argument("--summary-only", action="store_true", help="print the summary table only")
+    ev.add_argument("--quiet", action="store_true", help="no progress bar")
+    ev.set_defaults(func=_cmd_evaluate)
     return parser
 
 

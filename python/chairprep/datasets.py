@@ -109,7 +109,7 @@ import os
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
-from typing import Iterator
+from typing import Iterator, Mapping
 
 import numpy as np
 import trimesh
@@ -619,7 +619,7 @@ def _write_obj(path: Path, mesh: trimesh.Trimesh) -> None:
     path.write_text("".join(lines), encoding="ascii")
 
 
-def write_generated(path, kinds=None, per_kind: int = 1, seed: int = 0, overwrite: bool = False) -> Dataset:
+def write_generated(path, kinds=None, per_kind=1, seed: int = 0, overwrite: bool = False) -> Dataset:
     """Write a dataset of generated chairs and non-chairs, and load it back.
 
     Objects come from :func:`chairprep.objects.generate.generate_set` (``kinds``, ``per_kind``,
@@ -633,6 +633,10 @@ def write_generated(path, kinds=None, per_kind: int = 1, seed: int = 0, overwrit
     ----------
     path : str or os.PathLike
         The dataset folder; created if missing. It must be empty unless ``overwrite``.
+    per_kind : int or mapping, default 1
+        Objects per kind; or a mapping from a kind or a label (``"chair"``, ``"non_chair"``) to
+        a count, e.g. ``{"chair": 4, "non_chair": 2}`` for a set half chairs (a kind's own
+        entry wins over its label's; kinds in neither get 0).
     overwrite : bool, default False
         Write into a non-empty folder, replacing ``manifest.json`` and same-named mesh files
         (other files are left alone).
@@ -652,7 +656,17 @@ def write_generated(path, kinds=None, per_kind: int = 1, seed: int = 0, overwrit
     if root.is_dir() and any(root.iterdir()) and not overwrite:
         raise InputError(f"dataset folder {str(root)!r} is not empty; pass overwrite=True to write into it")
     kinds = None if kinds is None else ([kinds] if isinstance(kinds, str) else list(kinds))
-    objects = generate_set(kinds, per_kind=per_kind, seed=seed)
+    if isinstance(per_kind, Mapping):
+        from .objects.generate import KINDS
+
+        unknown = sorted(set(per_kind) - set(KINDS) - set(LABELS))
+        if unknown:
+            raise InputError(f"per_kind keys must be kinds or labels {LABELS}, got {unknown}")
+        objects = [o for kind in (kinds or list(KINDS))
+                   for o in generate_set([kind], per_kind=per_kind.get(kind, per_kind.get(KINDS.get(kind), 0)),
+                                         seed=seed)]
+    else:
+        objects = generate_set(kinds, per_kind=per_kind, seed=seed)
     names = [obj.name for obj in objects]
     repeated = sorted({n for n in names if names.count(n) > 1})
     if repeated:
