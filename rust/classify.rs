@@ -54,14 +54,16 @@ pub struct SittingImaginationParams {
 
 impl Default for SittingImaginationParams {
     fn default() -> Self {
-        // Six positions so that N_k can exceed a threshold of a few (with the authors' three, it
-        // could never exceed their N_min = 3).
+        // Six positions, twice the authors' three at half their spacing: measured, three
+        // positions left reference chairs with one or no correct sitting in some orientations.
+        // N_min = 0 (a chair is anything one orientation sits on correctly) is the calibrated
+        // value: with the raised sitting-height band no non-chair had a single correct sitting.
         SittingImaginationParams {
             n_yaw: 8,
             n_positions: 6,
             position_step: 0.05,
             drop_height: 0.15,
-            n_min: 2,
+            n_min: 0,
             drop: SittingDropParams::default(),
             sam: SamParams::default(),
             agent_scale: None,

@@ -67,16 +67,16 @@ pub struct SamParams {
     pub s_max: f64,
     /// SS must be above this (not given by the paper; 0 disables it until calibrated).
     pub ss_min: f64,
-    /// Lower end of the H_t and H_p bands as a fraction of H_agent (paper: 0.15).
+    /// Lower end of the H_t and H_p bands as a fraction of H_agent (paper: 0.15; calibrated:
+    /// 0.25, about a person's knee height). Why higher: an object tipped onto its back lets the
+    /// agent lie in it with its thighs on the backrest, about 0.22·H_agent above the floor,
+    /// sittings that otherwise out-count the upright pose of a reference chair.
     pub height_min_frac: f64,
     /// Upper end of the H_t and H_p bands as a fraction of H_agent (not given by the paper; the
     /// authors' older rule capped thigh height at 1.3 m for a ~1.4 m agent: placeholder 1.0).
     pub height_max_frac: f64,
     /// |H_p − H_t| must be below this fraction of H_agent (paper: 0.15).
     pub delta_h_frac: f64,
-    /// Minimum per-orientation number of correct sittings for a chair, N_min (paper: 3). Used by
-    /// classification, not by [`evaluate`].
-    pub n_min: usize,
     /// Whether an unsettled drop is rejected. Off by default: the drop is judged at its time
     /// cap, as the authors judged theirs after a fixed number of steps (see
     /// [`crate::sitting::SittingDropParams`]).
@@ -127,10 +127,9 @@ impl Default for SamParams {
             s_strict: 0.5,
             s_max: 1.0,
             ss_min: 0.0,
-            height_min_frac: 0.15,
+            height_min_frac: 0.25,
             height_max_frac: 1.0,
             delta_h_frac: 0.15,
-            n_min: 3,
             require_settled: false,
             jl_floor: 1e-6,
         }

@@ -217,3 +217,49 @@ def test_drop_rotations_settle_where_geometry_says():
 def test_drop_rotations_are_validated(bad):
     with pytest.raises(chairprep.InputError):
         chairprep.imagine_stable_poses(chairprep.objects.cuboid(), drop_rotations=bad)
+
+
+@pytest.mark.parametrize("sections", [40, 6])
+def test_rolling_facets_merge_but_distinct_faces_do_not(sections):
+    # A 40-gon prism lying on its side rolls from facet to facet with its centre rising
+    # r(1 - cos(π/40)) = 0.2 mm: its lying poses are one, its end faces stay apart. A hexagonal
+    # prism rises r(1 - cos 30°) = 8 mm between facets: nothing merges.
+    from chairprep.imagination import merge_rolling
+
+    r = 0.06
+    prism = trimesh.creation.cylinder(radius=r, height=0.25, sections=sections)
+    mesh = chairprep.load_mesh(prism)
+    result = chairprep.imagine_stable_poses(mesh)
+    merged = merge_rolling(result, mesh)
+    lying = [p for p in result if p.com_height < r + 2e-3]  # on the side, not on an end (0.125 m)
+    assert len(lying) >= (10 if sections == 40 else 3)
+    expected = len(result) - len(lying) + 1 if sections == 40 else len(result)
+    assert len(merged) == expected
+    assert sum(p.count for p in merged) == sum(p.count for p in result)
+    assert sum(p.probability for p in merged) == pytest.approx(1.0)
+    # Every drop still points at a pose at its own resting height.
+    for c_old, c_new in zip(result.drop_cosets, merged.drop_cosets):
+        assert (c_old < 0) == (c_new < 0)
+        if c_old >= 0:
+            assert abs(result[c_old].com_height - merged[c_new].com_height) < 2e-3
+
+
+def test_cube_faces_do_not_merge():
+    from chairprep.imagination import merge_rolling
+
+    mesh = chairprep.load_mesh(trimesh.creation.box(extents=(0.2, 0.2, 0.2)))
+    result = chairprep.imagine_stable_poses(mesh)
+    assert len(merge_rolling(result, mesh)) == len(result) == 6
+
+
+def test_merge_rolling_validates_its_input():
+    from chairprep.imagination import merge_rolling
+
+    mesh = chairprep.load_mesh(chairprep.objects.cuboid())
+    result = chairprep.imagine_stable_poses(mesh, n_pitch=4, n_roll=4)
+    with pytest.raises(InputError):
+        merge_rolling("poses", mesh)
+    with pytest.raises(InputError):
+        merge_rolling(result, mesh, tolerance=-1.0)
+    with pytest.raises(InputError):
+        merge_rolling(result, mesh, samples=1)

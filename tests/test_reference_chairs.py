@@ -65,14 +65,6 @@ def test_annotated_upright_pose_is_found_from_random_initial_orientations(chair,
     )
 
 
-# chair_0892 rests stably tipped onto its back as well as upright, and the agent also sits
-# (reclined, as in a deck chair) in the tipped pose: measured, that pose gets more correct
-# sittings than the upright one from three of these five initial orientations (the mesh's
-# canonical frame, and so every drop, differs slightly with the initial orientation). A known
-# failure of this engine's sitting imagination, kept visible here.
-KNOWN_WRONG_FUNCTIONAL = {("chair_0892", 1), ("chair_0892", 2), ("chair_0892", 4)}
-
-
 @pytest.mark.skipif(not CHAIRS, reason=f"reference chairs not found in {CALIBRATION}")
 @pytest.mark.parametrize("chair", CHAIRS)
 @pytest.mark.parametrize("seed", [0, 1, 2, 3, 4])
@@ -83,8 +75,5 @@ def test_reference_chair_is_a_chair_with_the_annotated_functional_pose(chair, se
         im = chairprep.imagine(mesh)
     assert im.is_chair, f"{chair}: N_s {list(im.correct_sittings)}"
     f = im.functional_pose
-    correct = authors_correct(f.rotation, f.height, R_ann, z_ann)
-    if (chair, seed) in KNOWN_WRONG_FUNCTIONAL:
-        assert not correct, "a known failure now passes: remove it from KNOWN_WRONG_FUNCTIONAL"
-        pytest.xfail("chair_0892: the tipped-back pose out-scores upright (known, see README)")
-    assert correct, f"{chair}: functional pose {im.functional_index}, N_s {list(im.correct_sittings)}"
+    assert authors_correct(f.rotation, f.height, R_ann, z_ann), (
+        f"{chair}: functional pose {im.functional_index}, N_s {list(im.correct_sittings)}")

@@ -16,6 +16,9 @@ from .mesh import MassProperties, Mesh, load_mesh, mass_properties
 from .poses import equivalent, functional_pose_correct, perceptible_difference, rzyx, yaw_free, zyx_angles
 from .sitting import Imagination, SittingPose, imagine
 
+from . import baselines, datasets, evaluation, objects  # noqa: E402  (they build on the above)
+from .evaluation import evaluate  # noqa: E402
+
 __version__ = _engine.__version__
 
 __all__ = [
@@ -40,4 +43,9 @@ __all__ = [
     "rzyx",
     "zyx_angles",
     "yaw_free",
+    "evaluate",
+    "baselines",
+    "datasets",
+    "evaluation",
+    "objects",
 ]

@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
+import trimesh
 
 from . import _engine
 from .collision import DecompositionMethod, convex_pieces
@@ -21,7 +22,7 @@ from .errors import InputError
 from .mesh import Mesh, load_mesh
 from .poses import as_rotation, perceptible_difference, pose_matrix, rzyx, zyx_angles
 
-__all__ = ["StablePose", "StablePoseResult", "imagine_stable_poses"]
+__all__ = ["StablePose", "StablePoseResult", "imagine_stable_poses", "merge_rolling"]
 
 
 @dataclass(frozen=True)
@@ -317,3 +318,102 @@ def imagine_stable_poses(
         mesh_name=mesh.name,
         params=params,
     )
+
+
+def _support_heights(points: np.ndarray, com: np.ndarray, ups: np.ndarray) -> np.ndarray:
+    """Height of the centre of mass above the table for each object-frame up vector in ``ups``:
+    ``max_v (c − v)·u`` over the hull points v (the object resting on its lowest point)."""
+    return ((com - points) @ ups.T).max(axis=0)
+
+
+def merge_rolling(result: StablePoseResult, mesh, *, tolerance: float | None = None,
+                  samples: int = 24) -> StablePoseResult:
+    """Merge stable poses that are one pose the object can roll through (a lying cylinder's facets).
+
+    Two poses belong to one *rolling family* when the object rolls from one to the other about
+    the axis horizontal in both, without its centre of mass rising or sinking by more than
+    ``tolerance`` on the way: a neutral equilibrium. A polygonal bucket on its side has a stable
+    pose per facet, a few tenths of a millimetre deep; they are one resting state for a person
+    (and for sitting imagination, which need not try each). Poses of a cube, 90° apart, are not
+    merged: the cube rises onto an edge between them.
+
+    Parameters
+    ----------
+    result : StablePoseResult
+        Stable poses of ``mesh``.
+    mesh : Mesh or anything :func:`~chairprep.load_mesh` accepts
+        The same object (its convex hull and centre of mass are used).
+    tolerance : float, optional
+        Metres; default 0.5% of the object's largest OBB extent.
+    samples : int
+        Points checked along each roll.
+
+    Returns
+    -------
+    StablePoseResult
+        One pose per family, the most probable member, with the family's counts and
+        probabilities summed; ``drop_cosets`` renumbered; ``params["merged_rolling"]`` lists the
+        original indices merged into each pose. The input is returned unchanged when nothing merges.
+    """
+    if not isinstance(result, StablePoseResult):
+        raise InputError(f"result must be a StablePoseResult, got {type(result).__name__}")
+    if not isinstance(mesh, Mesh):
+        mesh = load_mesh(mesh)
+    samples = _positive("samples", samples, 2, 1000, integer=True)
+    if tolerance is None:
+        tolerance = 0.005 * float(mesh.extents.max())
+    tolerance = _positive("tolerance", tolerance, 0.0, 1.0)
+    n = len(result)
+    if n < 2:
+        return result
+    # Object-frame geometry in the file frame (the frame of the poses' rotations).
+    T = mesh.T_file_from_canonical
+    hull = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False).convex_hull.vertices
+    points = hull @ T[:3, :3].T + T[:3, 3]
+    com = T[:3, :3] @ mesh.mass_properties.center_of_mass + T[:3, 3]
+    ups = np.array([p.rotation.T @ [0.0, 0.0, 1.0] for p in result])  # world up in the object frame
+    h0 = _support_heights(points, com, ups)
+
+    parent = list(range(n))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    t = np.linspace(0.0, 1.0, samples)
+    for i in range(n):
+        for j in range(i + 1, n):
+            if abs(h0[i] - h0[j]) > tolerance or root(i) == root(j):
+                continue
+            angle = float(np.arccos(np.clip(ups[i] @ ups[j], -1.0, 1.0)))
+            if angle < 1e-9 or angle > np.pi - 1e-6:
+                continue  # the same up (a yaw apart: not rolling) or opposite (no unique axis)
+            axis = np.cross(ups[i], ups[j])
+            axis /= np.linalg.norm(axis)
+            # Rodrigues: ups[i] turned about the axis through t·angle (ups[i] ⊥ axis).
+            path = (np.outer(np.cos(t * angle), ups[i]) + np.outer(np.sin(t * angle), np.cross(axis, ups[i])))
+            if np.abs(_support_heights(points, com, path) - h0[i]).max() <= tolerance:
+                parent[root(j)] = root(i)
+    families: dict[int, list[int]] = {}
+    for i in range(n):
+        families.setdefault(root(i), []).append(i)
+    if len(families) == n:
+        return result
+    # Poses are sorted by probability, so a family's first member is its most probable.
+    groups = sorted(families.values(), key=lambda g: -sum(result[k].probability for k in g))
+    poses, new_index = [], np.full(n, -1, dtype=np.int64)
+    for g_i, members in enumerate(groups):
+        rep = result[members[0]]
+        poses.append(replace(
+            rep,
+            count=sum(result[k].count for k in members),
+            probability=sum(result[k].probability for k in members),
+            uniform_probability=sum(result[k].uniform_probability for k in members),
+        ))
+        new_index[members] = g_i
+    cosets = np.where(result.drop_cosets >= 0, new_index[np.maximum(result.drop_cosets, 0)], -1)
+    return replace(result, poses=tuple(poses), drop_cosets=cosets,
+                   params={**result.params, "merged_rolling": [list(map(int, g)) for g in groups],
+                           "rolling_tolerance": tolerance})

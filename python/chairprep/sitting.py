@@ -27,6 +27,7 @@ from . import _engine
 from .collision import DecompositionMethod, convex_pieces
 from .errors import InputError
 from .imagination import StablePose, StablePoseResult, _positive, imagine_stable_poses
+from .imagination import merge_rolling as _merge_rolling
 from .mesh import Mesh, load_mesh
 
 __all__ = ["Imagination", "SittingPose", "imagine", "DEFAULT_SAM", "DEFAULT_N_MIN", "JOINT_NAMES", "LINK_NAMES"]
@@ -34,7 +35,7 @@ __all__ = ["Imagination", "SittingPose", "imagine", "DEFAULT_SAM", "DEFAULT_N_MI
 #: SAM thresholds in force by default (calibrated for this engine; see ``benches/calibrate_sitting.py``).
 DEFAULT_SAM: Mapping[str, float] = dict(_engine.default_sam_thresholds())
 #: A chair needs more than this many correct sittings in one orientation (calibrated).
-DEFAULT_N_MIN = 2
+DEFAULT_N_MIN = 0
 
 #: Joint order of ``Imagination.trials["joint_angles"]`` (the authors' PyBullet order).
 JOINT_NAMES = (
@@ -215,11 +216,12 @@ def imagine(
     agent_scale: float | None = None,
     collider: str = "pieces",
     max_time: float = 2.5,
-    substeps: int = 4,
+    substeps: int = 2,
     decomposition: DecompositionMethod = "auto",
     density: float = 600.0,
     threads: int = 0,
     progress: Callable[[int, int], None] | None = None,
+    merge_rolling: bool = True,
     **stable_pose_kwargs: Any,
 ) -> Imagination:
     """Imagine how a person could sit on an object: is it a chair, which pose is upright, where to sit.
@@ -264,6 +266,11 @@ def imagine(
     progress : callable, optional
         Called as ``progress(done, total)`` with the number of finished sitting drops, from the
         calling thread, about ten times a second.
+    merge_rolling : bool
+        Imagine sitting once per rolling family of stable poses
+        (:func:`~chairprep.imagination.merge_rolling`: the facets of a lying bucket are one pose),
+        so ``stable_poses`` holds the merged poses. A lying bucket then costs one pose of drops,
+        not forty.
     **stable_pose_kwargs
         Passed to :func:`~chairprep.imagine_stable_poses` (``n_pitch``, ``n_roll``, ``friction``…).
 
@@ -306,6 +313,11 @@ def imagine(
         raise InputError(f"stable-pose options {sorted(stable_pose_kwargs)} given with precomputed stable_poses")
     if len(stable_poses) == 0:
         raise InputError("no stable pose to imagine sitting in (every drop failed to settle)")
+    if not isinstance(merge_rolling, bool):
+        raise InputError(f"merge_rolling must be True or False, got {merge_rolling!r}")
+    params["merge_rolling"] = merge_rolling
+    if merge_rolling:
+        stable_poses = _merge_rolling(stable_poses, mesh)
     t_stable = stable_poses.seconds
 
     # The engine works in the canonical frame: g_world_canonical = g_world_file ∘ T_file_canonical.
