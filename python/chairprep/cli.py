@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import warnings
 from pathlib import Path
@@ -21,6 +22,26 @@ def _load(spec: str, density: float, scale: float):
     if spec.startswith(EXAMPLE_PREFIX):
         return load_mesh(example(spec[len(EXAMPLE_PREFIX):]), density=density, scale=scale, name=spec[len(EXAMPLE_PREFIX):])
     return load_mesh(spec, density=density, scale=scale)
+
+
+@contextlib.contextmanager
+def _progress_bar(quiet: bool, unit: str, desc: str):
+    """A ``progress(done, total)`` callback drawing a tqdm bar on stderr (a no-op when quiet)."""
+    if quiet:
+        yield lambda done, total: None
+        return
+    from tqdm import tqdm
+
+    bar = tqdm(total=0, unit=unit, desc=desc, file=sys.stderr, leave=False)
+
+    def progress(done: int, total: int) -> None:
+        bar.total, bar.n = total, done
+        bar.refresh()
+
+    try:
+        yield progress
+    finally:
+        bar.close()
 
 
 def _cmd_stable_poses(args) -> int:
@@ -50,24 +71,9 @@ def _cmd_imagine(args) -> int:
     from . import imagine
 
     mesh = _load(args.mesh, args.density, args.scale)
-    bar = None
-    if not args.quiet:
-        from tqdm import tqdm
-
-        bar = tqdm(total=0, unit="drop", desc="sitting drops", file=sys.stderr, leave=False)
-
-    def progress(done: int, total: int) -> None:
-        if bar is not None:
-            bar.total = total
-            bar.n = done
-            bar.refresh()
-
-    try:
+    with _progress_bar(args.quiet, "drop", "sitting drops") as progress:
         im = imagine(mesh, seed=args.seed, n_yaw=args.n_yaw, n_positions=args.n_positions,
                      collider=args.collider, threads=args.threads, progress=progress)
-    finally:
-        if bar is not None:
-            bar.close()
     t = im.timings
     print(f"{mesh.name}: {'a chair' if im.is_chair else 'not a chair'} "
           f"({len(im.stable_poses)} stable poses, {len(im.trials['J'])} sitting drops, agent {im.agent_height:.2f} m; "
@@ -141,25 +147,10 @@ def _cmd_dataset_show(args) -> int:
 def _cmd_evaluate(args) -> int:
     from .evaluation import evaluate
 
-    bar = None
-    if not args.quiet:
-        from tqdm import tqdm
-
-        bar = tqdm(total=0, unit="trial", desc="evaluating", file=sys.stderr, leave=False)
-
-    def progress(done: int, total: int) -> None:
-        if bar is not None:
-            bar.total = total
-            bar.n = done
-            bar.refresh()
-
-    try:
+    with _progress_bar(args.quiet, "trial", "evaluating") as progress:
         report = evaluate(args.dataset, methods=args.methods, trials=args.trials, seed=args.seed,
                           executor=args.executor, workers=args.workers, ray_address=args.ray_address,
                           progress=progress)
-    finally:
-        if bar is not None:
-            bar.close()
     print(report.markdown(per_object=not args.summary_only))
     if args.json:
         Path(args.json).write_text(report.to_json(indent=2))
