@@ -46,11 +46,11 @@ CALIBRATION = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "
 
 PAPER = {"j_max": 2.0, "l_max": 0.5, "c_min": 4.0, "s_max": 2.0, "ss_min": 0.0}
 GRID = {
-    "j_max": [1.5, 2.0, 3.0, 4.0],
-    "l_max": [0.3, 0.5, 0.8, 1.2],
+    "j_max": [2.0, 3.0, 4.0, 5.0],
+    "l_max": [0.5, 0.8, 1.2, 1.6, 2.0],
     "c_min": [4.0, 8.0],
     "s_max": [1.0, 2.0],
-    "ss_min": [0.0, 0.5],
+    "ss_min": [0.0],
     "height_min_frac": [0.15, 0.2, 0.25, 0.3],
 }
 N_MINS = [0, 1, 2]
@@ -76,18 +76,23 @@ def objects(orientations: int, per_kind: int):
     for kind, label in KINDS.items():
         for seed in range(per_kind):
             g = generate(kind, seed)
+            # Seed 0 as generated (upright), later seeds handed over in a random orientation Q.
+            Q = Rotation.random(random_state=seed).as_matrix() if seed else np.eye(3)
+            mesh = trimesh.Trimesh(g.mesh.vertices @ Q.T, g.mesh.faces, process=False)
+            upright = g.upright_rotation @ Q.T
+            front = None if g.front is None else Q @ g.front
 
-            def check(im, g=g):
+            def check(im, upright=upright, front=front):
                 f = im.functional_pose
-                if f is None or abs((f.rotation @ g.upright_rotation.T)[2, 2]) < 0.99:
+                if f is None or (f.rotation @ upright.T)[2, 2] < 0.99:
                     return False
-                if g.front is None or not im.sitting_poses:
-                    return g.front is None
-                front_world = f.rotation @ g.front
+                if front is None or not im.sitting_poses:
+                    return front is None
+                front_world = f.rotation @ front
                 d = im.sitting_poses[0].direction
                 return bool(np.dot(front_world[:2], d[:2]) / max(np.linalg.norm(front_world[:2]), 1e-9) > np.cos(np.pi / 4))
 
-            out.append((g.name, g.mesh, label, check))
+            out.append((g.name, mesh, label, check))
     return out
 
 

@@ -244,15 +244,18 @@ pub fn decompose(mesh: &TriMeshData, params: &DecompositionParams) -> Result<Vec
         .voxel_parts()
         .iter()
         .filter_map(|part| {
+            // A part only a voxel thick can cut the surface in a flat sliver: its exact hull has
+            // no volume (seen on a pocketed block chair), and then the voxel hull stands in.
             let exact =
                 catch_quietly(|| part.compute_primitive_intersections(&points, &mesh.faces))
-                    .and_then(|pts| try_convex_hull(&pts).ok());
+                    .and_then(|pts| try_convex_hull(&pts).ok())
+                    .filter(hull_has_volume);
             let hull = exact.or_else(|| {
                 catch_quietly(|| part.compute_convex_hull(1))
                     .and_then(|(pts, _)| try_convex_hull(&pts).ok())
+                    .filter(hull_has_volume)
             });
-            hull.filter(|(v, f)| v.len() >= 4 && !f.is_empty())
-                .map(|(v, faces)| TriMeshData {
+            hull.map(|(v, faces)| TriMeshData {
                     vertices: v.into_iter().map(from_sim).collect(),
                     faces,
                 })
@@ -264,6 +267,24 @@ pub fn decompose(mesh: &TriMeshData, params: &DecompositionParams) -> Result<Vec
         ));
     }
     Ok(pieces)
+}
+
+/// Whether a closed hull (as `try_convex_hull` returns it) encloses a volume: at least four
+/// points and a volume above 1e-6 of its bounding cube, the test [`RigidObject::new`] applies.
+fn hull_has_volume((vertices, faces): &(Vec<rapier3d::math::Vector>, Vec<[u32; 3]>)) -> bool {
+    if vertices.len() < 4 || faces.is_empty() {
+        return false;
+    }
+    let v: Vec<Vec3> = vertices.iter().map(|p| from_sim(*p)).collect();
+    let six_volume: f64 = faces
+        .iter()
+        .map(|f| {
+            let (a, b, c) = (v[f[0] as usize], v[f[1] as usize], v[f[2] as usize]);
+            a.dot(b.cross(c))
+        })
+        .sum();
+    let (lo, hi) = v.iter().fold((v[0], v[0]), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
+    (six_volume.abs() / 6.0) > 1e-6 * (hi - lo).max_element().powi(3)
 }
 
 /// A rigid object ready to simulate: a compound of convex pieces and its real mass properties.

@@ -65,8 +65,13 @@ def clear_memory_cache() -> None:
         _MEMORY.clear()
 
 
+# Bumped whenever the decomposition itself changes, so that old disk entries are not reused
+# (v2: parts whose exact hull is a flat sliver fall back to their voxel hull).
+_ALGORITHM_VERSION = "v2"
+
+
 def _key(digest: str, method: str, resolution: int, concavity: float, max_hulls: int) -> str:
-    text = f"{digest}|{method}|{resolution}|{concavity:.6g}|{max_hulls}|v1"
+    text = f"{digest}|{method}|{resolution}|{concavity:.6g}|{max_hulls}|{_ALGORITHM_VERSION}"
     return hashlib.sha256(text.encode()).hexdigest()[:32]
 
 

@@ -7,7 +7,7 @@ that does not know chairprep.
 
 from __future__ import annotations
 
-__all__ = ["ChairprepError", "InputError", "MeshError", "SimulationError"]
+__all__ = ["ChairprepError", "InputError", "MeshError", "SimulationError", "ReconstructionError"]
 
 
 class ChairprepError(Exception):
@@ -24,3 +24,7 @@ class MeshError(InputError):
 
 class SimulationError(ChairprepError, RuntimeError):
     """The physics engine could not produce a result (for example every drop diverged)."""
+
+
+class ReconstructionError(ChairprepError, RuntimeError):
+    """The depth images were valid, but no object could be reconstructed from them."""

@@ -56,6 +56,12 @@ def trial_rotation(seed: int, name: str, trial: int) -> np.ndarray:
     return Rotation.random(random_state=rng).as_matrix()
 
 
+def _method_seed(seed: int, name: str, trial: int) -> int:
+    """The seed a method gets on one trial: like the trial's rotation, per object and trial, so
+    that a random method (OBB Random) does not draw the same face for every object."""
+    return int(np.random.default_rng([int(seed), zlib.crc32(name.encode()), int(trial), 1]).integers(2**31))
+
+
 @dataclass(frozen=True)
 class TrialResult:
     """One method on one trial of one object.
@@ -91,15 +97,15 @@ def _run_trial(job: dict) -> dict:
         with warnings.catch_warnings():
             # Intake notes on real scans (not watertight: voxel mass) are expected here.
             warnings.simplefilter("ignore", UserWarning)
-            p = predict(job["method"], mesh, seed=job["seed"] + job["trial"], threads=job["threads"],
-                        **job["method_kwargs"])
+            p = predict(job["method"], mesh, seed=_method_seed(job["seed"], obj.name, job["trial"]),
+                        threads=job["threads"], **job["method_kwargs"])
     except Exception as e:  # a method failing on one object must not sink the evaluation
         return asdict(TrialResult(obj.name, obj.label, job["method"], job["trial"], None, None, False,
                                   time.perf_counter() - t0, error=f"{type(e).__name__}: {e}"))
     R = None if p.rotation is None else p.rotation @ Q
     pose_ok = None
     if obj.upright_rotation is not None:
-        pose_ok = R is not None and obj.functional_pose_correct(R, p.height)
+        pose_ok = bool(R is not None and obj.functional_pose_correct(R, p.height))
     if obj.is_chair:
         success = bool(pose_ok) and p.is_chair is not False
     else:
@@ -197,7 +203,16 @@ class EvaluationReport:
                 "results": [asdict(r) for r in self.results]}
 
     def to_json(self, **kw) -> str:
-        return json.dumps(self.to_dict(), **kw)
+        return json.dumps(self.to_dict(), default=_json_default, **kw)
+
+
+def _json_default(x):
+    """numpy scalars and arrays in method ``info`` dicts, as JSON numbers and lists."""
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    raise TypeError(f"{type(x).__name__} is not JSON serialisable")
 
 
 def _jobs(dataset: Dataset, methods: Sequence[str], trials: int, seed: int, threads: int,
