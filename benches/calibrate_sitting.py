@@ -119,14 +119,16 @@ def main(argv=None) -> int:
     ap.add_argument("--orientations", type=int, default=2, help="initial orientations per reference chair")
     ap.add_argument("--per-kind", type=int, default=1, help="generated objects per kind")
     ap.add_argument("--json", type=Path, help="write the results here")
-    ap.add_argument("--substeps", type=int, default=4, help="solver substeps of the sitting drops")
-    ap.add_argument("--n-positions", type=int, default=6, help="drop positions per orientation")
-    ap.add_argument("--position-step", type=float, default=0.05, help="their spacing / smallest OBB extent")
-    ap.add_argument("--max-time", type=float, default=2.5, help="simulated seconds per drop")
+    # Physics options default to chairprep.imagine's own defaults (not passed unless given).
+    ap.add_argument("--substeps", type=int, help="solver substeps of the sitting drops")
+    ap.add_argument("--n-positions", type=int, help="drop positions per orientation")
+    ap.add_argument("--position-step", type=float, help="their spacing / smallest OBB extent")
+    ap.add_argument("--max-time", type=float, help="simulated seconds per drop")
     ap.add_argument("--only", nargs="+", help="objects whose name starts with one of these")
     args = ap.parse_args(argv)
-    physics = dict(substeps=args.substeps, n_positions=args.n_positions, position_step=args.position_step,
-                   max_time=args.max_time)
+    physics = {k: v for k, v in dict(substeps=args.substeps, n_positions=args.n_positions,
+                                     position_step=args.position_step, max_time=args.max_time).items()
+               if v is not None}
 
     runs = []
     t0 = time.perf_counter()

@@ -56,14 +56,14 @@ impl Default for SittingImaginationParams {
     fn default() -> Self {
         // Six positions, twice the authors' three at half their spacing: measured, three
         // positions left reference chairs with one or no correct sitting in some orientations.
-        // N_min = 0 (a chair is anything one orientation sits on correctly) is the calibrated
-        // value: with the raised sitting-height band no non-chair had a single correct sitting.
+        // N_min = 2 is the calibrated value: no calibration non-chair had more than one correct
+        // sitting in any orientation, every chair at least three.
         SittingImaginationParams {
             n_yaw: 8,
             n_positions: 6,
             position_step: 0.05,
             drop_height: 0.15,
-            n_min: 0,
+            n_min: 2,
             drop: SittingDropParams::default(),
             sam: SamParams::default(),
             agent_scale: None,

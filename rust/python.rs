@@ -646,8 +646,8 @@ impl SittingRun {
 /// `pieces` or, when `mesh = (vertices, faces)` is given, that triangle mesh.
 #[pyfunction]
 #[pyo3(signature = (pieces, mass, center_of_mass, inertia, rotations, positions, *, mesh = None, n_yaw = 8,
-    n_positions = 6, position_step = 0.05, drop_height = 0.15, n_min = 0, agent_scale = None, dt = 1.0 / 60.0,
-    substeps = 2, max_time = 2.5, settle_speed = 0.05, settle_displacement = 0.003, settle_window = 0.25,
+    n_positions = 6, position_step = 0.05, drop_height = 0.15, n_min = 2, agent_scale = None, dt = 1.0 / 60.0,
+    substeps = 4, max_time = 2.5, settle_speed = 0.05, settle_displacement = 0.003, settle_window = 0.25,
     contact_distance = 0.02, sam = None, threads = 0, progress = None))]
 #[allow(clippy::too_many_arguments)]
 fn imagine_sitting<'py>(

@@ -48,10 +48,10 @@ pub struct SamParams {
     /// Recline of the chest target from vertical, radians, towards the agent's back (authors: the
     /// chest axis against (−0.5, 0, 0.866), i.e. π/6).
     pub chest_recline: f64,
-    /// J must be below this (paper: 2.0; calibrated: 3.0. The same rolled-back pelvis bends the
+    /// J must be below this (paper: 2.0; calibrated: 4.0. The same rolled-back pelvis bends the
     /// chest forward against its C_key recline and the hips less than C_key's 75°).
     pub j_max: f64,
-    /// L must be below this (paper: 0.5; calibrated: 1.2. The agent here often sits with its
+    /// L must be below this (paper: 0.5; calibrated: 1.6. The agent here often sits with its
     /// pelvis rolled back and its chest bent forward over it, an upright sitting whose pelvis
     /// term alone passes 0.5).
     pub l_max: f64,
@@ -63,7 +63,7 @@ pub struct SamParams {
     /// The stricter symmetry threshold that loosens the contact threshold, radians (not given by
     /// the paper: placeholder 0.5, to be calibrated).
     pub s_strict: f64,
-    /// S must be below this, radians (paper: 2.0; calibrated: 1.0).
+    /// S must be below this, radians (paper and calibrated: 2.0).
     pub s_max: f64,
     /// SS must be above this (not given by the paper; 0 disables it until calibrated).
     pub ss_min: f64,
@@ -120,12 +120,12 @@ impl Default for SamParams {
             link_weights: [1.0, 1.0, 0.5, 0.5],
             link_band: 1.0 - (PI / 4.0).cos(),
             chest_recline: PI / 6.0,
-            j_max: 3.0,
-            l_max: 1.2,
+            j_max: 4.0,
+            l_max: 1.6,
             c_min: 4.0,
             c_min_loose: 3.0,
             s_strict: 0.5,
-            s_max: 1.0,
+            s_max: 2.0,
             ss_min: 0.0,
             height_min_frac: 0.25,
             height_max_frac: 1.0,

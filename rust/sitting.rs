@@ -181,11 +181,12 @@ impl Default for SittingDropParams {
         // creeping (arms swinging, the pelvis sliding millimetres on a slanted seat) long after
         // it has found its pose: measured on the calibration chairs, most correct-looking
         // sittings were still "unsettled" at 4 s, so the drop is judged at 2.5 s whether it
-        // settled or not, and the settle rule only ends a drop early. Two solver substeps: the
-        // calibration classifies as well as with four, at half the cost.
+        // settled or not, and the settle rule only ends a drop early. Four solver substeps: with
+        // two (half the cost) the calibration still classified every object, but only with
+        // N_min = 0 and a reference chair left with a single correct sitting in two orientations.
         SittingDropParams {
             dt: 1.0 / 60.0,
-            substeps: 2,
+            substeps: 4,
             settle: SettleParams {
                 speed: 0.05,
                 displacement: 0.003,

@@ -35,7 +35,7 @@ __all__ = ["Imagination", "SittingPose", "imagine", "DEFAULT_SAM", "DEFAULT_N_MI
 #: SAM thresholds in force by default (calibrated for this engine; see ``benches/calibrate_sitting.py``).
 DEFAULT_SAM: Mapping[str, float] = dict(_engine.default_sam_thresholds())
 #: A chair needs more than this many correct sittings in one orientation (calibrated).
-DEFAULT_N_MIN = 0
+DEFAULT_N_MIN = 2
 
 #: Joint order of ``Imagination.trials["joint_angles"]`` (the authors' PyBullet order).
 JOINT_NAMES = (
@@ -216,7 +216,7 @@ def imagine(
     agent_scale: float | None = None,
     collider: str = "pieces",
     max_time: float = 2.5,
-    substeps: int = 2,
+    substeps: int = 4,
     decomposition: DecompositionMethod = "auto",
     density: float = 600.0,
     threads: int = 0,

@@ -190,9 +190,9 @@ fn correct_flips_when_one_criterion_is_violated() {
     let mut o = base.clone();
     o.contacts.links[LinkName::RightThigh.index()] = LinkContact::default();
     check(&o, "no right-thigh contact");
-    // Joint score: chest_rotz 1.2 rad off, outside its band: J = 3 · 1.2 = 3.6 > J_max 3.
+    // Joint score: chest_rotz 1.5 rad off, outside its band: J = 3 · 1.5 = 4.5 > J_max 4.
     let mut o = base.clone();
-    o.joint_angles.set("chest_rotz", PI / 6.0 + 1.2);
+    o.joint_angles.set("chest_rotz", PI / 6.0 + 1.5);
     check(&o, "joint score J too high");
     // Not settled: judged anyway by default (as the authors judged at a fixed step count),
     // rejected when settling is required.
