@@ -161,6 +161,100 @@ def _cmd_evaluate(args) -> int:
     return 0
 
 
+def _parse_rotation(args):
+    """The first pose's rotation from --rotation (9 numbers, row-major) or --pitch/--roll (degrees)."""
+    from .errors import InputError
+    from .poses import as_rotation, rzyx
+
+    if args.rotation is not None:
+        if args.roll is not None:
+            raise InputError("give either --rotation or --pitch/--roll, not both")
+        try:
+            values = [float(x) for x in args.rotation.replace(",", " ").split()]
+        except ValueError:
+            raise InputError(
+                f"--rotation must be 9 numbers (row-major, file frame -> world), got {args.rotation!r}") from None
+        if len(values) != 9:
+            raise InputError(f"--rotation must be 9 numbers (row-major, file frame -> world), got {len(values)}")
+        return as_rotation(np.reshape(values, (3, 3)), "--rotation")
+    if args.pitch is None and args.roll is None:
+        return None
+    return rzyx(0.0, np.radians(args.pitch or 0.0), np.radians(args.roll or 0.0))
+
+
+def _cmd_reconstruct(args) -> int:
+    from .perception import chamfer_distance
+    from .perception.active import active_reconstruction, coverage, exterior_surface_samples
+
+    rotation = _parse_rotation(args)
+    handles = ()
+    if args.mesh.startswith(EXAMPLE_PREFIX):
+        from .objects import example
+
+        name = args.mesh[len(EXAMPLE_PREFIX):]
+        mesh = example(name)
+        if name == "kiddie_chair":  # the generated chair: its handles carry tags
+            from .objects.generate import generate
+
+            handles = generate("four_leg_chair", 0).handles
+    else:
+        if not Path(args.mesh).is_file():
+            raise FileNotFoundError(f"no such mesh file: {args.mesh}")
+        mesh = args.mesh
+    result = active_reconstruction(mesh, rotation, handles=handles, seed=args.seed)
+    pose = result.stable_poses[result.next_pose_index]
+    n_tags = [len({d.tag_id for d in dets}) for dets in result.detections]
+    print(f"{args.mesh}: scanned {len(result.frames[0])} + {len(result.frames[1])} views")
+    print(f"next pose: #{result.next_pose_index} of {len(result.stable_poses)} imagined on the incomplete model "
+          f"(probability {pose.probability:.2f}, pitch {np.degrees(pose.pitch):.1f} deg, "
+          f"roll {np.degrees(pose.roll):.1f} deg), "
+          f"d_pcp = {result.d_pcp:.3f} rad ({np.degrees(result.d_pcp):.1f} deg)")
+    t_err, r_err = result.registration_error()
+    print(f"motion: first estimate from {result.guess_source} "
+          f"(tags seen: {n_tags[0]} in scan 1, {n_tags[1]} in scan 2), "
+          f"ICP fitness {result.registration.fitness:.2f}, RMSE {result.registration.inlier_rmse * 1000:.2f} mm")
+    tag = result.tag_error()
+    if tag is not None:
+        print(f"  tags alone: {tag[0] * 1000:.2f} mm, {np.degrees(tag[1]):.3f} deg")
+    print(f"  registration error against the truth: {t_err * 1000:.2f} mm, {np.degrees(r_err):.3f} deg")
+    truth = exterior_surface_samples(result.scenes[0].object_world(), 50_000, seed=args.seed)
+    metrics = {}
+    for name, rec in (("incomplete", result.initial), ("complete", result.complete)):
+        mean, p95 = chamfer_distance(rec.points, truth)
+        cov = coverage(rec.points, truth)
+        metrics[name] = {"chamfer_mean_m": mean, "chamfer_p95_m": p95, "coverage_5mm": cov,
+                         "n_vertices": int(len(rec.mesh.vertices)), "n_faces": int(len(rec.mesh.faces))}
+        print(f"{name:>10} model: Chamfer to the truth {mean * 1000:.2f} mm mean, {p95 * 1000:.2f} mm p95; "
+              f"covers {cov * 100:.1f} % of the true surface (5 mm)")
+    print("timings: " + ", ".join(f"{k} {v:.2f} s" for k, v in result.timings.items()))
+    if args.out:
+        result.complete.mesh.export(args.out)
+        print(f"wrote {args.out} (complete model, world frame of the first scan, metres)")
+    if args.figure:
+        from .figures_perception import active_scan_figure
+
+        active_scan_figure(result, args.figure)
+        print(f"wrote {args.figure}")
+    if args.json:
+        import json
+
+        summary = {
+            "mesh": args.mesh, "seed": args.seed,
+            "convention": "metres, radians; models and T matrices in world coordinates; T maps the first "
+                          "scan's world to the second's for points fixed on the object",
+            "next_pose_index": result.next_pose_index, "d_pcp": result.d_pcp,
+            "next_pose": pose.to_dict(), "guess_source": result.guess_source,
+            "T_second_from_first": result.T_second_from_first.tolist(), "T_true": result.T_true.tolist(),
+            "tag_estimate": None if result.tag_estimate is None else result.tag_estimate.tolist(),
+            "registration_error": {"translation_m": t_err, "rotation_rad": r_err},
+            "registration": {"fitness": result.registration.fitness, "inlier_rmse_m": result.registration.inlier_rmse},
+            "models": metrics, "timings": result.timings,
+        }
+        Path(args.json).write_text(json.dumps(summary, indent=2))
+        print(f"wrote {args.json}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
 
@@ -260,6 +354,28 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--summary-only", action="store_true", help="print the summary table only")
     ev.add_argument("--quiet", action="store_true", help="no progress bar")
     ev.set_defaults(func=_cmd_evaluate)
+
+    rc = sub.add_parser("reconstruct", help="scan an object, turn it over, scan again: the complete model",
+                        description="Simulate active scanning: the object is put on the table in the given "
+                                    "orientation and scanned by the simulated depth camera; stable poses are "
+                                    "imagined on the incomplete model; the object is turned into the most "
+                                    "different one and scanned again; the motion is estimated from the tags on "
+                                    "the handles (example:kiddie_chair) or the commanded pose, refined by ICP, "
+                                    "and both scans are fused. Prints the next pose, d_pcp, the registration "
+                                    "error and the models' Chamfer distance to the truth.")
+    rc.add_argument("mesh", help="mesh file (metres) or example:NAME")
+    orientation = rc.add_mutually_exclusive_group()
+    orientation.add_argument("--rotation", metavar="R",
+                             help="initial rotation, 9 numbers row-major (file frame -> world), "
+                                  "e.g. '1,0,0,0,-1,0,0,0,-1'")
+    orientation.add_argument("--pitch", type=float, metavar="P", help="initial pitch in degrees (R = Ry(P) Rx(roll))")
+    rc.add_argument("--roll", type=float, metavar="R", help="initial roll in degrees (with --pitch, not --rotation)")
+    rc.add_argument("--seed", type=int, default=0, help="seed of the drops, scans, tags and imagination (default 0)")
+    rc.add_argument("--out", metavar="MODEL.ply",
+                    help="write the complete model (PLY, OBJ, STL; first scan's world frame)")
+    rc.add_argument("--figure", metavar="OUT.png", help="draw depth images of both scans and both models")
+    rc.add_argument("--json", metavar="OUT", help="write the summary as JSON to OUT")
+    rc.set_defaults(func=_cmd_reconstruct)
     return parser
 
 

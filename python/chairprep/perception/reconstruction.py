@@ -48,7 +48,11 @@ works on the reconstruction as it is (tested on a reconstructed box). What it ca
 shape of the hidden bottom (a box and a box open at the bottom look the same from above):
 that is what active scanning -- turning the object over and scanning again -- adds later.
 
-Open3D is imported inside :func:`reconstruct`; it costs a few seconds at import.
+Several scans of the object in different poses (active scanning, :mod:`~chairprep.perception.active`)
+are fused into one model by :func:`fuse_scans`, given the rigid motion between them.
+
+Open3D is imported inside :func:`reconstruct` and :func:`fuse_scans`; it costs a few seconds at
+import.
 """
 
 from __future__ import annotations
@@ -67,7 +71,7 @@ from scipy.spatial import cKDTree
 from ..errors import InputError, ReconstructionError
 from .camera import DepthFrame, _number, _seed
 
-__all__ = ["Reconstruction", "ReconstructionError", "reconstruct", "chamfer_distance"]
+__all__ = ["Reconstruction", "ReconstructionError", "reconstruct", "fuse_scans", "chamfer_distance"]
 
 # A plane whose normal is within this angle of world z may be the table.
 _TABLE_MAX_TILT = math.radians(10.0)
@@ -346,6 +350,205 @@ def _downsample(points: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarra
 
 
 # --------------------------------------------------------------------------------------------
+# Pieces of the pipeline (also used by active scanning to fuse several scans)
+# --------------------------------------------------------------------------------------------
+
+
+def _filter_depths(frames: Sequence[DepthFrame], depth_max: float, edge_ratio: float) -> list[np.ndarray]:
+    """Step 1: float64 copies of the depth images without pixels beyond ``depth_max`` metres or
+    at depth discontinuities (``edge_ratio``, see :func:`reconstruct`)."""
+    depths = []
+    for f in frames:
+        d = np.array(f.depth, dtype=np.float64)
+        d[d > depth_max] = 0.0
+        if math.isfinite(edge_ratio):
+            d[_discontinuities(d, edge_ratio)] = 0.0
+        depths.append(d)
+    return depths
+
+
+@dataclass(frozen=True, eq=False)
+class _Table:
+    """The table plane of one scan (its world frame) and the object's extent above it."""
+
+    plane: np.ndarray  # (4,) a x + b y + c z + d = 0, unit normal up
+    n_table: int  # raw points the plane was fitted to
+    low: np.ndarray  # (3,) 0.5th percentile of the points clearly above the table (world)
+    high: np.ndarray  # (3,) 99.5th percentile
+    extent: float  # largest of the footprint's sides and the object's height, metres
+
+
+def _table_and_footprint(views: list, table_height: float, table_tolerance: float,
+                         rng: np.random.Generator) -> _Table:
+    """Step 2, first half: the table plane from every view's world points (``(points, pixels)``
+    pairs of :func:`_world_points`), and the object's footprint and size above it. Appends each
+    view's heights above the plane to its pair (``views[i]`` becomes ``(points, pixels, h)``)."""
+    import open3d as o3d
+
+    everything = np.concatenate([p for p, _ in views])
+    # Voxel centroids (Open3D averages) even out the density of near and far views.
+    sparse = np.asarray(o3d.geometry.PointCloud(o3d.utility.Vector3dVector(everything)).voxel_down_sample(
+        _PLANE_VOXEL).points)
+    plane, n_table = _find_table(everything, sparse, table_height, table_tolerance, rng)
+    del everything
+    views[:] = [(p, pix, p @ plane[:3] + plane[3]) for p, pix in views]
+    high = np.concatenate([p[h > _EXTENT_CLEARANCE] for p, _, h in views])
+    if len(high) < 10:
+        raise ReconstructionError(
+            f"nothing on the table: only {len(high)} depth points lie more than {_EXTENT_CLEARANCE:g} m above "
+            "the table plane; do the cameras look at the object?")
+    # The object's size and footprint from points clearly above the table (noise never reaches
+    # that high; the percentiles ignore the odd stray point).
+    lo_q, hi_q = np.percentile(high, [0.5, 99.5], axis=0)
+    top = float(np.percentile(high @ plane[:3] + plane[3], 99.5))
+    extent = float(max(hi_q[0] - lo_q[0], hi_q[1] - lo_q[1], top))
+    return _Table(plane=plane, n_table=n_table, low=lo_q, high=hi_q, extent=extent)
+
+
+def _drop_table_pixels(views: list, depths: list[np.ndarray], table: _Table, table_margin: float,
+                       band: float | None) -> int:
+    """Step 2, second half: zero, in ``depths`` (in place), the pixels closer than
+    ``table_margin`` to the table or below it, except within ``band`` metres of the object's
+    footprint (None: no exception, the whole table goes). ``views`` as left by
+    :func:`_table_and_footprint`. Returns the number of pixels left to fuse."""
+    n_fused = 0
+    for (p, pix, h), d in zip(views, depths):
+        drop = h < table_margin
+        if band is not None:
+            near_object = np.all((p[:, :2] >= table.low[:2] - band) & (p[:, :2] <= table.high[:2] + band), axis=1)
+            drop &= ~near_object
+        d[pix[drop, 0], pix[drop, 1]] = 0.0
+        n_fused += int((~drop).sum())
+    return n_fused
+
+
+def _fuse(depths: list[np.ndarray], intrinsics: list, extrinsics: list, *, voxel_size: float,
+          truncation: float, depth_max: float, min_views: int,
+          timings: dict) -> tuple[np.ndarray, np.ndarray, int]:
+    """Steps 3 and 4: fuse depth images into a TSDF and extract its zero level set.
+
+    ``depths`` (metres, 0 = skip) were taken by cameras of ``intrinsics`` (CameraIntrinsics) at
+    ``extrinsics`` (``T_camera_frame``, (4, 4)), where the frame is the one the surface comes out
+    in. Returns the vertices (metres, that frame) and triangles, sorted so that the same input
+    gives the same arrays, and the number of voxel blocks. Times go into ``timings["fuse"]``
+    and ``timings["extract"]``.
+    """
+    import open3d as o3d
+
+    t = time.perf_counter()
+    trunc_multiplier = truncation / voxel_size
+    device = o3d.core.Device("CPU:0")
+    images, Ks, Es = [], [], []
+    for d, intr, E in zip(depths, intrinsics, extrinsics):
+        images.append(o3d.t.geometry.Image(o3d.core.Tensor(np.ascontiguousarray(d, dtype=np.float32))))
+        K = intr.K
+        # Open3D looks voxels up in pixel floor(u): half a pixel turns that into the nearest
+        # pixel centre of the OpenCV convention used here.
+        K[0, 2] += 0.5
+        K[1, 2] += 0.5
+        Ks.append(o3d.core.Tensor(K))
+        Es.append(o3d.core.Tensor(np.asarray(E, dtype=np.float64)))
+    probe = o3d.t.geometry.VoxelBlockGrid(
+        attr_names=("tsdf", "weight"), attr_dtypes=(o3d.core.float32, o3d.core.float32),
+        attr_channels=((1), (1)), voxel_size=voxel_size, block_resolution=_BLOCK_RESOLUTION,
+        block_count=16, device=device)
+    blocks = []
+    for image, K, E in zip(images, Ks, Es):
+        coords = probe.compute_unique_block_coordinates(image, K, E, 1.0, depth_max, trunc_multiplier)
+        blocks.append(coords.numpy())
+    union = np.unique(np.concatenate(blocks), axis=0).astype(np.int32)
+    grid = o3d.t.geometry.VoxelBlockGrid(
+        attr_names=("tsdf", "weight"), attr_dtypes=(o3d.core.float32, o3d.core.float32),
+        attr_channels=((1), (1)), voxel_size=voxel_size, block_resolution=_BLOCK_RESOLUTION,
+        block_count=int(len(union) * 1.25) + 64, device=device)
+    union_tensor = o3d.core.Tensor(union)
+    for image, K, E in zip(images, Ks, Es):
+        # Every view updates every block, so each also carves free space in front of what it sees.
+        grid.integrate(union_tensor, image, K, E, 1.0, depth_max, trunc_multiplier)
+    timings["fuse"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    # Open3D keeps voxels whose weight (one per view) is strictly above the threshold.
+    try:
+        surface = grid.extract_triangle_mesh(weight_threshold=min_views - 0.5)
+        vertices = surface.vertex.positions.numpy().astype(np.float64)
+        triangles = surface.triangle.indices.numpy().astype(np.int64)
+    except RuntimeError:  # Open3D raises instead of returning an empty mesh
+        vertices, triangles = np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
+    # Marching cubes runs in parallel and lists vertices in a different order every run: sort
+    # them (and the faces) so the same frames give the same arrays.
+    order = np.lexsort(vertices.T[::-1])
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    vertices = vertices[order]
+    triangles = rank[triangles]
+    triangles = triangles[np.lexsort(triangles.T[::-1])]
+    timings["extract"] = time.perf_counter() - t
+    if len(triangles) == 0:
+        raise ReconstructionError(
+            f"the fused volume has no surface seen by at least min_views={min_views} views; "
+            "scan from more viewpoints or lower min_views")
+    return vertices, triangles, int(len(union))
+
+
+def _refine_table(vertices: np.ndarray, plane: np.ndarray, table_margin: float,
+                  rng: np.random.Generator) -> np.ndarray:
+    """Step 5, first half: the table plane re-fitted to the fused surface near it, or ``plane``."""
+    # The fused table is smoother than any one view: re-fit the plane to it (RANSAC in a band
+    # narrow enough to leave out the object's foot), if it agrees with the first estimate.
+    near = np.flatnonzero(np.abs(vertices @ plane[:3] + plane[3]) < 0.5 * table_margin)
+    if len(near) >= 100:
+        inliers = _ransac_plane(vertices[near], 0.25 * table_margin, rng)
+        if len(inliers) >= 100:
+            refined = _fit_plane(vertices[near[inliers]])
+            if (math.acos(min(1.0, refined[2])) <= _TABLE_MAX_TILT
+                    and abs(_plane_height(refined) - _plane_height(plane)) < 0.5 * table_margin):
+                plane = refined
+    return plane
+
+
+def _object_cluster(vertices: np.ndarray, triangles: np.ndarray, keep: np.ndarray, voxel_size: float,
+                    cluster_eps: float) -> tuple[trimesh.Trimesh, int, int, float]:
+    """Step 6: the object's part of the surface, among the vertices flagged ``keep`` (above the
+    table). Returns the mesh, the numbers of clusters found and kept, and the kept fraction of
+    the downsampled vertices."""
+    import open3d as o3d
+
+    if keep.sum() < 10:
+        raise ReconstructionError("nothing of the fused surface lies above the table")
+    candidates = np.flatnonzero(keep)
+    sparse, inverse = _downsample(vertices[candidates], 2.0 * voxel_size)
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(sparse))
+    labels = np.asarray(cloud.cluster_dbscan(eps=cluster_eps, min_points=4, print_progress=False))
+    if labels.size == 0 or labels.max() < 0:
+        raise ReconstructionError("DBSCAN found no cluster above the table")
+    counts = np.bincount(labels[labels >= 0])
+    best = int(np.argmax(counts))
+    # The largest cluster is the object. A part that an occlusion cut off it (the top of a leg
+    # hidden under a seat) is another cluster over the same footprint: keep such clusters too
+    # unless they are specks. Clusters beside the footprint are something else.
+    foot_low = sparse[labels == best, :2].min(axis=0) - cluster_eps
+    foot_high = sparse[labels == best, :2].max(axis=0) + cluster_eps
+    kept = [best]
+    for k in range(len(counts)):
+        if k == best or counts[k] < _MIN_PART_FRACTION * counts[best]:
+            continue
+        part = sparse[labels == k, :2]
+        if np.all(part.min(axis=0) >= foot_low) and np.all(part.max(axis=0) <= foot_high):
+            kept.append(k)
+    keep = np.zeros(len(vertices), dtype=bool)
+    keep[candidates[np.isin(labels[inverse], kept)]] = True
+    faces = triangles[keep[triangles].all(axis=1)]
+    if len(faces) == 0:
+        raise ReconstructionError("the object's cluster has no complete triangle")
+    used = np.unique(faces)
+    remap = np.full(len(vertices), -1, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    mesh = trimesh.Trimesh(vertices=vertices[used], faces=remap[faces], process=True)
+    return (mesh, int(labels.max() + 1), len(kept), float(counts[kept].sum() / max(len(labels), 1)))
+
+
+# --------------------------------------------------------------------------------------------
 # The pipeline
 # --------------------------------------------------------------------------------------------
 
@@ -440,13 +643,7 @@ def reconstruct(
 
     # 1. Per-view filtering.
     t = time.perf_counter()
-    depths = []
-    for f in frames:
-        d = np.array(f.depth, dtype=np.float64)
-        d[d > depth_max] = 0.0
-        if math.isfinite(edge_ratio):
-            d[_discontinuities(d, edge_ratio)] = 0.0
-        depths.append(d)
+    depths = _filter_depths(frames, depth_max, edge_ratio)
     views = [_world_points(f, d) for f, d in zip(frames, depths)]
     timings["filter"] = time.perf_counter() - t
 
@@ -455,25 +652,11 @@ def reconstruct(
     # ends at the object's foot, so the object's sides reach down to the table instead of
     # fraying out a centimetre above it. It is cut from the fused surface in step 5.
     t = time.perf_counter()
-    everything = np.concatenate([p for p, _ in views])
-    # Voxel centroids (Open3D averages) even out the density of near and far views.
-    sparse = np.asarray(o3d.geometry.PointCloud(o3d.utility.Vector3dVector(everything)).voxel_down_sample(
-        _PLANE_VOXEL).points)
     rng = np.random.default_rng(seed)
-    plane, n_table = _find_table(everything, sparse, table_height, table_tolerance, rng)
-    views = [(p, pix, p @ plane[:3] + plane[3]) for p, pix in views]
-    high = np.concatenate([p[h > _EXTENT_CLEARANCE] for p, _, h in views])
-    if len(high) < 10:
-        raise ReconstructionError(
-            f"nothing on the table: only {len(high)} depth points lie more than {_EXTENT_CLEARANCE:g} m above "
-            "the table plane; do the cameras look at the object?")
-    # The object's size and footprint from points clearly above the table (noise never reaches
-    # that high; the percentiles ignore the odd stray point).
-    lo_q, hi_q = np.percentile(high, [0.5, 99.5], axis=0)
-    top = float(np.percentile(high @ plane[:3] + plane[3], 99.5))
-    extent = float(max(hi_q[0] - lo_q[0], hi_q[1] - lo_q[1], top))
+    table = _table_and_footprint(views, table_height, table_tolerance, rng)
+    plane, n_table = table.plane, table.n_table
     if voxel_size is None:
-        voxel_size = float(np.clip(extent / _VOXELS_PER_EXTENT, *_VOXEL_RANGE))
+        voxel_size = float(np.clip(table.extent / _VOXELS_PER_EXTENT, *_VOXEL_RANGE))
     voxel_size = _number(voxel_size, "voxel_size", lo=1e-4, hi=0.1)
     if truncation is None:
         truncation = max(2.0 * voxel_size, 0.01)
@@ -482,115 +665,21 @@ def reconstruct(
         cluster_eps = 3.0 * (2.0 * voxel_size)
     cluster_eps = _number(cluster_eps, "cluster_eps", lo=0.0, lo_open=True)
     band = max(_TABLE_BAND, 4.0 * truncation)
-    n_fused = 0
-    for (p, pix, h), d in zip(views, depths):
-        near_object = np.all((p[:, :2] >= lo_q[:2] - band) & (p[:, :2] <= hi_q[:2] + band), axis=1)
-        drop = (h < table_margin) & ~near_object
-        d[pix[drop, 0], pix[drop, 1]] = 0.0
-        n_fused += int((~drop).sum())
-    del views, everything
+    n_fused = _drop_table_pixels(views, depths, table, table_margin, band)
+    del views
     timings["table"] = time.perf_counter() - t
 
-    # 3. TSDF fusion.
-    t = time.perf_counter()
-    trunc_multiplier = truncation / voxel_size
-    device = o3d.core.Device("CPU:0")
-    images, intrinsics, extrinsics = [], [], []
-    for f, d in zip(frames, depths):
-        images.append(o3d.t.geometry.Image(o3d.core.Tensor(np.ascontiguousarray(d, dtype=np.float32))))
-        K = f.intrinsics.K
-        # Open3D looks voxels up in pixel floor(u): half a pixel turns that into the nearest
-        # pixel centre of the OpenCV convention used here.
-        K[0, 2] += 0.5
-        K[1, 2] += 0.5
-        intrinsics.append(o3d.core.Tensor(K))
-        extrinsics.append(o3d.core.Tensor(np.asarray(f.T_camera_world)))
-    probe = o3d.t.geometry.VoxelBlockGrid(
-        attr_names=("tsdf", "weight"), attr_dtypes=(o3d.core.float32, o3d.core.float32),
-        attr_channels=((1), (1)), voxel_size=voxel_size, block_resolution=_BLOCK_RESOLUTION,
-        block_count=16, device=device)
-    blocks = []
-    for image, K, E in zip(images, intrinsics, extrinsics):
-        coords = probe.compute_unique_block_coordinates(image, K, E, 1.0, depth_max, trunc_multiplier)
-        blocks.append(coords.numpy())
-    union = np.unique(np.concatenate(blocks), axis=0).astype(np.int32)
-    grid = o3d.t.geometry.VoxelBlockGrid(
-        attr_names=("tsdf", "weight"), attr_dtypes=(o3d.core.float32, o3d.core.float32),
-        attr_channels=((1), (1)), voxel_size=voxel_size, block_resolution=_BLOCK_RESOLUTION,
-        block_count=int(len(union) * 1.25) + 64, device=device)
-    union_tensor = o3d.core.Tensor(union)
-    for image, K, E in zip(images, intrinsics, extrinsics):
-        # Every view updates every block, so each also carves free space in front of what it sees.
-        grid.integrate(union_tensor, image, K, E, 1.0, depth_max, trunc_multiplier)
-    timings["fuse"] = time.perf_counter() - t
-
-    # 4. Surface extraction.
-    t = time.perf_counter()
-    # Open3D keeps voxels whose weight (one per view) is strictly above the threshold.
-    try:
-        surface = grid.extract_triangle_mesh(weight_threshold=min_views - 0.5)
-        vertices = surface.vertex.positions.numpy().astype(np.float64)
-        triangles = surface.triangle.indices.numpy().astype(np.int64)
-    except RuntimeError:  # Open3D raises instead of returning an empty mesh
-        vertices, triangles = np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
-    # Marching cubes runs in parallel and lists vertices in a different order every run: sort
-    # them (and the faces) so the same frames give the same arrays.
-    order = np.lexsort(vertices.T[::-1])
-    rank = np.empty_like(order)
-    rank[order] = np.arange(len(order))
-    vertices = vertices[order]
-    triangles = rank[triangles]
-    triangles = triangles[np.lexsort(triangles.T[::-1])]
-    timings["extract"] = time.perf_counter() - t
-    if len(triangles) == 0:
-        raise ReconstructionError(
-            f"the fused volume has no surface seen by at least min_views={min_views} views; "
-            "scan from more viewpoints or lower min_views")
+    # 3. TSDF fusion, 4. surface extraction.
+    vertices, triangles, n_blocks = _fuse(
+        depths, [f.intrinsics for f in frames], [np.asarray(f.T_camera_world) for f in frames],
+        voxel_size=voxel_size, truncation=truncation, depth_max=depth_max, min_views=min_views,
+        timings=timings)
 
     # 5. Table removal on the surface, 6. the largest cluster.
     t = time.perf_counter()
-    # The fused table is smoother than any one view: re-fit the plane to it (RANSAC in a band
-    # narrow enough to leave out the object's foot), if it agrees with the first estimate.
-    near = np.flatnonzero(np.abs(vertices @ plane[:3] + plane[3]) < 0.5 * table_margin)
-    if len(near) >= 100:
-        inliers = _ransac_plane(vertices[near], 0.25 * table_margin, rng)
-        if len(inliers) >= 100:
-            refined = _fit_plane(vertices[near[inliers]])
-            if (math.acos(min(1.0, refined[2])) <= _TABLE_MAX_TILT
-                    and abs(_plane_height(refined) - _plane_height(plane)) < 0.5 * table_margin):
-                plane = refined
+    plane = _refine_table(vertices, plane, table_margin, rng)
     keep = vertices @ plane[:3] + plane[3] >= table_margin
-    if keep.sum() < 10:
-        raise ReconstructionError("nothing of the fused surface lies above the table")
-    candidates = np.flatnonzero(keep)
-    sparse, inverse = _downsample(vertices[candidates], 2.0 * voxel_size)
-    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(sparse))
-    labels = np.asarray(cloud.cluster_dbscan(eps=cluster_eps, min_points=4, print_progress=False))
-    if labels.size == 0 or labels.max() < 0:
-        raise ReconstructionError("DBSCAN found no cluster above the table")
-    counts = np.bincount(labels[labels >= 0])
-    best = int(np.argmax(counts))
-    # The largest cluster is the object. A part that an occlusion cut off it (the top of a leg
-    # hidden under a seat) is another cluster over the same footprint: keep such clusters too
-    # unless they are specks. Clusters beside the footprint are something else.
-    foot_low = sparse[labels == best, :2].min(axis=0) - cluster_eps
-    foot_high = sparse[labels == best, :2].max(axis=0) + cluster_eps
-    kept = [best]
-    for k in range(len(counts)):
-        if k == best or counts[k] < _MIN_PART_FRACTION * counts[best]:
-            continue
-        part = sparse[labels == k, :2]
-        if np.all(part.min(axis=0) >= foot_low) and np.all(part.max(axis=0) <= foot_high):
-            kept.append(k)
-    keep = np.zeros(len(vertices), dtype=bool)
-    keep[candidates[np.isin(labels[inverse], kept)]] = True
-    faces = triangles[keep[triangles].all(axis=1)]
-    if len(faces) == 0:
-        raise ReconstructionError("the object's cluster has no complete triangle")
-    used = np.unique(faces)
-    remap = np.full(len(vertices), -1, dtype=np.int64)
-    remap[used] = np.arange(len(used))
-    mesh = trimesh.Trimesh(vertices=vertices[used], faces=remap[faces], process=True)
+    mesh, n_clusters, n_kept, fraction = _object_cluster(vertices, triangles, keep, voxel_size, cluster_eps)
     timings["segment"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t_start
 
@@ -599,9 +688,187 @@ def reconstruct(
         table_margin=table_margin, edge_ratio=edge_ratio, depth_max=depth_max, truncation=truncation,
         min_views=min_views, cluster_eps=cluster_eps, seed=seed,
         n_frames=len(frames), n_pixels_fused=n_fused, table_inliers=n_table,
-        n_clusters=int(labels.max() + 1), n_clusters_kept=len(kept),
-        cluster_fraction=float(counts[kept].sum() / max(len(labels), 1)),
-        n_blocks=int(len(union)),
+        n_clusters=n_clusters, n_clusters_kept=n_kept, cluster_fraction=fraction,
+        n_blocks=n_blocks,
     )
     return Reconstruction(mesh=mesh, points=mesh.vertices.copy(), table_plane=plane, timings=timings, params=params)
 
+
+def _transform_plane(plane: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """The plane ``n . x + d = 0`` after the rigid motion ``x -> T x``."""
+    n = T[:3, :3] @ plane[:3]
+    return np.r_[n, plane[3] - n @ T[:3, 3]]
+
+
+def fuse_scans(
+    scans: Sequence[Sequence[DepthFrame]],
+    transforms: Sequence[Any],
+    *,
+    reference: int = -1,
+    voxel_size: float | None = None,
+    table_height: float = 0.0,
+    table_tolerance: float = 0.05,
+    table_margin: float = 0.01,
+    edge_ratio: float = 0.03,
+    depth_max: float | None = None,
+    truncation: float | None = None,
+    min_views: int = 1,
+    cluster_eps: float | None = None,
+    seed: int = 0,
+) -> Reconstruction:
+    """Reconstruct an object from several scans, each of it in another pose on the table.
+
+    Scan ``k`` is a list of frames posed in its own world frame, in which the table is where
+    :func:`reconstruct` expects it (``table_height``) and the object rests in pose ``k``;
+    ``transforms[k]`` maps that world frame into the common *fusion frame*, where the object
+    is one rigid body. Every scan is filtered and its table found in its own world frame (the
+    table is elsewhere relative to the object in each scan) and its table pixels are dropped;
+    then every depth image is fused into one TSDF with camera poses
+    ``transforms[k] @ T_world_camera``, and the surface is extracted and clustered as in
+    :func:`reconstruct`.
+
+    Tables: unlike :func:`reconstruct`, no band of table is fused around the object, and nothing
+    is cut from the surface afterwards, because in the fusion frame one scan's table is a plane
+    through space another scan sees as empty or as the object: the face a box rested on in one
+    scan is its top in the other, and a cut at either table would remove it. What lay close to
+    one scan's table is seen by another scan; so each scan's table pixels are dropped with a
+    wider margin (default 1 cm, 3 sigma of the sensor noise at 1 m, so that no table noise
+    survives as specks), and its lowest centimetre and frayed foot are left to the other scans.
+    Surface below any scan's table (by more than ``table_margin``) is dropped.
+
+    Parameters
+    ----------
+    scans : sequence of sequences of DepthFrame
+        One or more scans (e.g. from :func:`~chairprep.perception.scan`), all frames of one
+        resolution.
+    transforms : sequence of (4, 4) array_like
+        One rigid transform per scan, from its world frame to the fusion frame, metres.
+    reference : int
+        Index of the scan whose object size sets the default voxel size and whose table, in the
+        fusion frame, is the result's ``table_plane`` (default -1, the last scan).
+    table_margin : float
+        Pixels of a scan closer than this to its table, or below it, are dropped, metres
+        (default 0.01).
+    voxel_size, table_height, table_tolerance, edge_ratio, depth_max, truncation, min_views, cluster_eps
+        As for :func:`reconstruct`; the default ``depth_max`` comes from every frame.
+    seed : int
+        Seed of the RANSAC plane fits.
+
+    Returns
+    -------
+    Reconstruction
+        In the fusion frame. ``params`` holds the parameters, ``n_scans``, ``reference``,
+        ``table_planes`` (every scan's table in the fusion frame) and the counts of
+        :func:`reconstruct` (``table_inliers`` summed over the scans); ``timings`` the steps of
+        :func:`reconstruct`.
+
+    Raises
+    ------
+    InputError
+        No scan, a scan without frames, transforms not one rigid (4, 4) per scan, a bad
+        ``reference`` or parameter (and everything :func:`reconstruct` refuses).
+    ReconstructionError
+        As for :func:`reconstruct`, in any scan.
+    """
+    from .camera import _inverse, _rigid
+
+    t_start = time.perf_counter()
+    if isinstance(scans, (DepthFrame, str, bytes)):
+        raise InputError("scans must be a list of scans, each a list of DepthFrame")
+    try:
+        scans = [s if isinstance(s, DepthFrame) else list(s) for s in scans]
+    except TypeError:
+        raise InputError("scans must be a list of scans, each a list of DepthFrame") from None
+    if not scans:
+        raise InputError("scans is empty: give at least one scan")
+    for k, s in enumerate(scans):
+        if isinstance(s, DepthFrame):
+            raise InputError(f"scans[{k}] is a single DepthFrame: scans must be a list of lists of frames")
+        if not s:
+            raise InputError(f"scans[{k}] has no frame")
+    frames = _check_frames([f for s in scans for f in s])
+    if isinstance(transforms, np.ndarray) and transforms.ndim == 2:
+        raise InputError("transforms must be one (4, 4) transform per scan; wrap a single one in a list")
+    try:
+        transforms = list(transforms)
+    except TypeError:
+        raise InputError("transforms must be a list of (4, 4) rigid transforms, one per scan") from None
+    if len(transforms) != len(scans):
+        raise InputError(f"got {len(transforms)} transforms for {len(scans)} scans: give one per scan")
+    transforms = [_rigid(T, f"transforms[{k}]") for k, T in enumerate(transforms)]
+    if isinstance(reference, bool) or not isinstance(reference, numbers.Integral) \
+            or not -len(scans) <= reference < len(scans):
+        raise InputError(f"reference must be a scan index in [{-len(scans)}, {len(scans) - 1}], got {reference!r}")
+    reference = int(reference) % len(scans)
+    table_height = _number(table_height, "table_height")
+    table_tolerance = _number(table_tolerance, "table_tolerance", lo=0.0, lo_open=True)
+    table_margin = _number(table_margin, "table_margin", lo=0.0)
+    edge_ratio = _number(edge_ratio, "edge_ratio", lo=0.0, lo_open=True, allow_inf=True)
+    if isinstance(min_views, bool) or not isinstance(min_views, numbers.Integral) or min_views < 1:
+        raise InputError(f"min_views must be a positive integer, got {min_views!r}")
+    min_views = int(min_views)
+    seed = _seed(seed)
+    if depth_max is None:
+        depth_max = max(float(np.asarray(f.depth).max()) for f in frames) * 1.001
+    depth_max = _number(depth_max, "depth_max", lo=0.0, lo_open=True)
+    timings: dict[str, float] = {"filter": 0.0, "table": 0.0}
+
+    # 1.-2. Per scan, in its own world frame: filter, find the table, drop it.
+    rng = np.random.default_rng(seed)
+    all_depths, all_intrinsics, all_extrinsics, planes = [], [], [], []
+    n_fused = n_table = 0
+    ref_extent = None
+    for k, scan in enumerate(scans):
+        t = time.perf_counter()
+        depths = _filter_depths(scan, depth_max, edge_ratio)
+        views = [_world_points(f, d) for f, d in zip(scan, depths)]
+        timings["filter"] += time.perf_counter() - t
+        t = time.perf_counter()
+        table = _table_and_footprint(views, table_height, table_tolerance, rng)
+        n_fused += _drop_table_pixels(views, depths, table, table_margin, None)
+        del views
+        n_table += table.n_table
+        if k == reference:
+            ref_extent = table.extent
+        planes.append(_transform_plane(table.plane, transforms[k]))
+        T_world_fusion = _inverse(transforms[k])
+        for f, d in zip(scan, depths):
+            all_depths.append(d)
+            all_intrinsics.append(f.intrinsics)
+            all_extrinsics.append(np.asarray(f.T_camera_world) @ T_world_fusion)
+        timings["table"] += time.perf_counter() - t
+    if voxel_size is None:
+        voxel_size = float(np.clip(ref_extent / _VOXELS_PER_EXTENT, *_VOXEL_RANGE))
+    voxel_size = _number(voxel_size, "voxel_size", lo=1e-4, hi=0.1)
+    if truncation is None:
+        truncation = max(2.0 * voxel_size, 0.01)
+    truncation = _number(truncation, "truncation", lo=voxel_size)
+    if cluster_eps is None:
+        cluster_eps = 3.0 * (2.0 * voxel_size)
+    cluster_eps = _number(cluster_eps, "cluster_eps", lo=0.0, lo_open=True)
+
+    # 3.-4. One TSDF in the fusion frame.
+    vertices, triangles, n_blocks = _fuse(
+        all_depths, all_intrinsics, all_extrinsics, voxel_size=voxel_size, truncation=truncation,
+        depth_max=depth_max, min_views=min_views, timings=timings)
+    del all_depths
+
+    # 5.-6. Nothing of the object is below a table; cluster.
+    t = time.perf_counter()
+    keep = np.ones(len(vertices), dtype=bool)
+    for plane in planes:
+        keep &= vertices @ plane[:3] + plane[3] >= -table_margin
+    mesh, n_clusters, n_kept, fraction = _object_cluster(vertices, triangles, keep, voxel_size, cluster_eps)
+    timings["segment"] = time.perf_counter() - t
+    timings["total"] = time.perf_counter() - t_start
+
+    params = dict(
+        voxel_size=voxel_size, table_height=table_height, table_tolerance=table_tolerance,
+        table_margin=table_margin, edge_ratio=edge_ratio, depth_max=depth_max, truncation=truncation,
+        min_views=min_views, cluster_eps=cluster_eps, seed=seed, n_scans=len(scans), reference=reference,
+        table_planes=[p.tolist() for p in planes],
+        n_frames=len(frames), n_pixels_fused=n_fused, table_inliers=n_table,
+        n_clusters=n_clusters, n_clusters_kept=n_kept, cluster_fraction=fraction, n_blocks=n_blocks,
+    )
+    return Reconstruction(mesh=mesh, points=mesh.vertices.copy(), table_plane=planes[reference], timings=timings,
+                          params=params)

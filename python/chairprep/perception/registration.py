@@ -1,0 +1,363 @@
+"""Rigid registration of two scans of an object: coarse-to-fine point-to-plane ICP.
+
+Active scanning (:mod:`~chairprep.perception.active`) turns the object over between two scans;
+the tags on its handles (or the commanded rotation) give a first estimate of how it moved, and
+:func:`register` refines that estimate on the two reconstructed clouds, so that every depth image
+can be fused in one frame.
+
+Frames: both clouds are in world coordinates (metres), of the first and the second scan; the
+transform maps the source (first) cloud onto the target (second) one, ``p_target = T @ [p, 1]``.
+
+Open3D is imported inside the functions that need it; it costs a few seconds at import.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+
+from ..errors import InputError
+from .camera import _rigid
+
+__all__ = ["Registration", "register", "default_voxel_sizes", "transform_error"]
+
+# Default voxel sizes: the target's largest extent over these (coarse to fine), e.g. 3 cm, 1.1 cm
+# and 4.5 mm for a 45 cm chair. The finest matches the TSDF voxel of the reconstruction (extent /
+# 100), below which the clouds hold no more detail; the coarsest is a few times the error of a
+# centroid-aligned initial guess, so that ICP can still pull it in.
+_VOXEL_DIVISORS = (15.0, 40.0, 100.0)
+# Correspondences farther apart than this many voxels of the current level are ignored: wide
+# enough to capture the residual error of the previous level, narrow enough that surfaces seen in
+# one scan only (the two faces of a 3 cm seat) do not pair up with the wrong side.
+_CORRESPONDENCE_VOXELS = 2.0
+# Normals from neighbours within this many voxels (at most _NORMAL_NN of them).
+_NORMAL_RADIUS_VOXELS = 3.0
+_NORMAL_NN = 30
+# With oriented normals, pairs whose normals differ by more than this are not the same surface.
+_MAX_NORMAL_ANGLE = math.radians(30.0)
+
+
+@dataclass(frozen=True)
+class Registration:
+    """The result of :func:`register`.
+
+    Attributes
+    ----------
+    transform : (4, 4) float64
+        Rigid transform mapping source points onto the target, ``p_target = T @ [p_source, 1]``.
+        Read-only.
+    fitness : float
+        Fraction of the (downsampled) source points of the finest level with a target point within
+        the correspondence distance (and, with normals, facing the same way) after the last
+        iteration, in [0, 1]: the overlap of the clouds.
+    inlier_rmse : float
+        RMS point-to-point distance of those correspondences, metres.
+    voxel_sizes : tuple of float
+        Voxel of each level, coarse to fine, metres.
+    """
+
+    transform: np.ndarray
+    fitness: float
+    inlier_rmse: float
+    voxel_sizes: tuple
+
+    def __post_init__(self) -> None:
+        T = np.array(self.transform, dtype=np.float64)
+        T.setflags(write=False)
+        object.__setattr__(self, "transform", T)
+
+
+def _cloud_array(value: Any, what: str) -> np.ndarray:
+    try:
+        p = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{what} must be an (n, 3) array of numbers") from None
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise InputError(f"{what} must have shape (n, 3), got {p.shape}")
+    if len(p) < 10:
+        raise InputError(f"{what} must hold at least 10 points to register, got {len(p)}")
+    if not np.all(np.isfinite(p)):
+        raise InputError(f"{what} contains NaN or inf")
+    return p
+
+
+def default_voxel_sizes(points: Any) -> tuple[float, ...]:
+    """Coarse-to-fine voxel sizes for :func:`register`, scaled to the object.
+
+    Parameters
+    ----------
+    points : (n, 3) array_like
+        The target cloud, metres.
+
+    Returns
+    -------
+    tuple of float
+        Its largest bounding-box extent over 15, 40 and 100, metres (3 cm, 1.1 cm and 4.5 mm for
+        a 45 cm chair).
+    """
+    p = _cloud_array(points, "points")
+    extent = float(np.max(p.max(axis=0) - p.min(axis=0)))
+    if extent <= 0:
+        raise InputError("points must not all coincide")
+    return tuple(extent / d for d in _VOXEL_DIVISORS)
+
+
+def _normals_array(value: Any, n: int, what: str) -> np.ndarray:
+    try:
+        a = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{what} must be an (n, 3) array of numbers") from None
+    if a.shape != (n, 3):
+        raise InputError(f"{what} must have one normal per point, shape ({n}, 3), got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise InputError(f"{what} contains NaN or inf")
+    length = np.linalg.norm(a, axis=1)
+    # A zero normal (a reconstruction's vertex whose faces cancel) stays zero: it has no direction.
+    return a / np.where(length > 1e-12, length, 1.0)[:, None]
+
+
+def _downsample(points: np.ndarray, normals: np.ndarray | None, voxel: float):
+    """Open3D voxel downsampling (centroids; with normals, their normalised means)."""
+    import open3d as o3d
+
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+    if normals is not None:
+        cloud.normals = o3d.utility.Vector3dVector(normals)
+    cloud = cloud.voxel_down_sample(voxel)
+    if normals is not None:
+        n = np.asarray(cloud.normals)
+        length = np.linalg.norm(n, axis=1, keepdims=True)
+        # Normals that cancel out in a voxel (a thin wall's two sides) have no direction.
+        ok = length[:, 0] > 0.5
+        cloud = cloud.select_by_index(np.flatnonzero(ok).tolist())
+        cloud.normals = o3d.utility.Vector3dVector(n[ok] / length[ok])
+    return cloud
+
+
+def register(
+    source_points: Any,
+    target_points: Any,
+    initial: Any = None,
+    *,
+    source_normals: Any = None,
+    target_normals: Any = None,
+    voxel_sizes: Sequence[float] | None = None,
+    max_iterations: int | Sequence[int] = 30,
+    max_normal_angle: float = _MAX_NORMAL_ANGLE,
+    robust: bool = True,
+) -> Registration:
+    """Align ``source_points`` to ``target_points`` by point-to-plane ICP, coarse to fine.
+
+    At each level (voxel sizes decreasing) both clouds are voxel-downsampled and ICP runs from
+    the previous level's result, pairing every source point with its nearest target point at
+    most 2 voxels away and minimising the distances along the target normals
+    (Open3D's ``TransformationEstimationPointToPlane``). Coarse levels pull in a rough initial
+    guess; fine ones give the precision. Points seen in only one of two scans find no partner
+    within the correspondence distance and are ignored, which is what makes partial overlap
+    (two scans of an object in two poses) work.
+
+    - Without normals, the target's are estimated at each level from its neighbours (within
+      3 voxels) and Open3D's ``registration_icp`` runs.
+    - With the outward normals of both clouds (``source_normals`` and ``target_normals``, e.g.
+      the vertex normals of two reconstructed meshes), pairs whose normals differ by more than
+      ``max_normal_angle`` are rejected at every iteration, and the target's own normals are
+      used. Two scans of an object turned over each see surfaces the other does not: the
+      underside of a seat in one, its top in the other, 3 cm apart and facing opposite ways.
+      Nearest neighbours pair them, and plain ICP drags the estimate by the seat's thickness
+      (measured: 17 mm on an overturned armchair, 1.5 mm with the test); facing surfaces never
+      pass it. Open3D's ``registration_icp`` cannot filter pairs, so this runs its own loop
+      (``scipy`` nearest neighbours, Open3D's point-to-plane step).
+
+    Parameters
+    ----------
+    source_points, target_points : (n, 3), (m, 3) array_like
+        The two clouds, metres, at least 10 points each. Not modified.
+    initial : (4, 4) array_like, optional
+        Initial rigid transform of the source onto the target; identity by default.
+    source_normals, target_normals : (n, 3), (m, 3) array_like, optional
+        Outward normals of the clouds (consistently oriented; normalised here; a zero normal
+        has no direction), both or neither.
+    voxel_sizes : sequence of float, optional
+        Voxel of each level, metres, coarse to fine (each in (0, 1]); default
+        :func:`default_voxel_sizes` of the target.
+    max_iterations : int or sequence of int
+        ICP iterations per level (one value for every level, or one per level), default 30.
+    max_normal_angle : float
+        Largest angle between the normals of a pair, radians in (0, pi] (default 30 degrees:
+        several times the normals' noise and the rotation error of a first estimate), when
+        normals are given.
+    robust : bool
+        Weight residuals with Tukey's biweight, its scale the level's voxel size (default):
+        pairs whose point-to-plane distance exceeds a voxel get no weight. False: plain least
+        squares.
+
+    Returns
+    -------
+    Registration
+        The transform, and the fitness and inlier RMSE of the finest level.
+
+    Raises
+    ------
+    InputError
+        Bad clouds, normals, initial transform, voxel sizes or iteration counts; a level at
+        which a cloud is too sparse or no point pairs up (the initial guess is too far).
+
+    Notes
+    -----
+    Open3D sums over threads, so results may differ from run to run in the last bits.
+
+    Along a direction in which no surface seen in both clouds constrains the motion, ICP has
+    nothing to go by and the estimate stays near the initial one, but artefacts of the two
+    reconstructions (rounded edges, cuts at the table) can still move it: a box turned upside
+    down shares only its vertical sides between the two scans, and its height drifted by up to 4 mm
+    in runs measured.
+    """
+    import open3d as o3d
+
+    source = _cloud_array(source_points, "source_points")
+    target = _cloud_array(target_points, "target_points")
+    if (source_normals is None) != (target_normals is None):
+        raise InputError("give both source_normals and target_normals, or neither")
+    oriented = source_normals is not None
+    if oriented:
+        source_n = _normals_array(source_normals, len(source), "source_normals")
+        target_n = _normals_array(target_normals, len(target), "target_normals")
+    T = np.eye(4) if initial is None else _rigid(initial, "initial")
+    if voxel_sizes is None:
+        voxels = default_voxel_sizes(target)
+    else:
+        if isinstance(voxel_sizes, (str, bytes)):
+            raise InputError("voxel_sizes must be a sequence of metres")
+        try:
+            voxels = tuple(float(v) for v in voxel_sizes)
+        except (TypeError, ValueError):
+            raise InputError(f"voxel_sizes must be a sequence of metres, got {voxel_sizes!r}") from None
+        if not voxels or not all(math.isfinite(v) and 0 < v <= 1.0 for v in voxels):
+            raise InputError(f"voxel_sizes must be one or more sizes in (0, 1] metres, got {voxel_sizes!r}")
+    if isinstance(max_iterations, numbers.Integral) and not isinstance(max_iterations, bool):
+        iterations = [int(max_iterations)] * len(voxels)
+    else:
+        try:
+            iterations = [i for i in max_iterations]
+        except TypeError:
+            raise InputError(f"max_iterations must be an integer or one per level, got {max_iterations!r}") from None
+        if len(iterations) != len(voxels):
+            raise InputError(f"max_iterations has {len(iterations)} counts for {len(voxels)} voxel sizes")
+    for i in iterations:
+        if isinstance(i, bool) or not isinstance(i, numbers.Integral) or not 1 <= i <= 10_000:
+            raise InputError(f"max_iterations must be integers in [1, 10000], got {max_iterations!r}")
+    iterations = [int(i) for i in iterations]
+    if isinstance(max_normal_angle, bool) or not isinstance(max_normal_angle, numbers.Real) or not (
+            0.0 < max_normal_angle <= math.pi):
+        raise InputError(f"max_normal_angle must be in (0, pi] radians, got {max_normal_angle!r}")
+    if not isinstance(robust, (bool, np.bool_)):
+        raise InputError(f"robust must be True or False, got {robust!r}")
+
+    fitness, rmse = 0.0, 0.0
+    for level, (voxel, n_iter) in enumerate(zip(voxels, iterations)):
+        src = _downsample(source, source_n if oriented else None, voxel)
+        tgt = _downsample(target, target_n if oriented else None, voxel)
+        if len(src.points) < 10 or len(tgt.points) < 10:
+            raise InputError(
+                f"at voxel size {voxel:.3g} m (level {level}) a cloud has fewer than 10 points: "
+                "give finer voxel_sizes")
+        distance = _CORRESPONDENCE_VOXELS * voxel
+        estimation = (o3d.pipelines.registration.TransformationEstimationPointToPlane(
+            o3d.pipelines.registration.TukeyLoss(k=voxel)) if robust
+            else o3d.pipelines.registration.TransformationEstimationPointToPlane())
+        if oriented:
+            T, fitness, rmse = _oriented_icp(src, tgt, T, distance, math.cos(max_normal_angle), estimation, n_iter)
+        else:
+            tgt.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(
+                radius=_NORMAL_RADIUS_VOXELS * voxel, max_nn=_NORMAL_NN))
+            result = o3d.pipelines.registration.registration_icp(
+                src, tgt, distance, T, estimation,
+                o3d.pipelines.registration.ICPConvergenceCriteria(
+                    relative_fitness=1e-7, relative_rmse=1e-7, max_iteration=n_iter))
+            T = np.array(result.transformation, dtype=np.float64)
+            fitness, rmse = float(result.fitness), float(result.inlier_rmse)
+        if fitness == 0.0:
+            raise InputError(
+                f"ICP found no point pairs within {distance:.3g} m at level {level}: the initial guess is "
+                "too far from the truth for these voxel sizes")
+    # Re-orthonormalise: the composed linearised updates drift from a rotation by ~1e-12.
+    u, _, vt = np.linalg.svd(T[:3, :3])
+    T[:3, :3] = u @ np.diag([1.0, 1.0, np.linalg.det(u @ vt)]) @ vt
+    return Registration(transform=T, fitness=fitness, inlier_rmse=rmse, voxel_sizes=voxels)
+
+
+def _oriented_icp(src, tgt, T: np.ndarray, distance: float, min_cos: float, estimation,
+                  max_iterations: int) -> tuple[np.ndarray, float, float]:
+    """ICP from ``T`` pairing nearest neighbours within ``distance`` whose normals agree
+    (cosine above ``min_cos``); returns the transform, the fitness and the inlier RMSE."""
+    import open3d as o3d
+    from scipy.spatial import cKDTree
+
+    S, SN = np.asarray(src.points), np.asarray(src.normals)
+    Q, QN = np.asarray(tgt.points), np.asarray(tgt.normals)
+    tree = cKDTree(Q)
+    moved = o3d.geometry.PointCloud()
+
+    def pairs(T):
+        P = S @ T[:3, :3].T + T[:3, 3]
+        d, j = tree.query(P, distance_upper_bound=distance)
+        found = np.isfinite(d)
+        j = np.where(found, j, 0)
+        ok = found & (np.einsum("ij,ij->i", SN @ T[:3, :3].T, QN[j]) >= min_cos)
+        return P, d, j, ok
+
+    for _ in range(max_iterations):
+        P, d, j, ok = pairs(T)
+        if not ok.any():
+            break
+        idx = np.flatnonzero(ok)
+        moved.points = o3d.utility.Vector3dVector(P)
+        step = np.asarray(estimation.compute_transformation(
+            moved, tgt, o3d.utility.Vector2iVector(np.stack([idx, j[idx]], axis=1).astype(np.int32))))
+        T = step @ T
+        # Converged once a step moves nothing by more than a micrometre (or a microradian).
+        angle = math.acos(min(1.0, max(-1.0, (np.trace(step[:3, :3]) - 1.0) / 2.0)))
+        if np.linalg.norm(step[:3, 3]) < 1e-6 and angle < 1e-6:
+            break
+    _, d, _, ok = pairs(T)
+    if not ok.any():
+        return T, 0.0, 0.0
+    return T, float(ok.mean()), float(np.sqrt(np.mean(d[ok] ** 2)))
+
+
+def transform_error(T_estimate: Any, T_true: Any, points: Any = None) -> tuple[float, float]:
+    """How far an estimated rigid transform is from the true one.
+
+    Parameters
+    ----------
+    T_estimate, T_true : (4, 4) array_like
+        Rigid transforms of the same motion, ``p' = T @ [p, 1]``, metres.
+    points : (n, 3) array_like, optional
+        The object's points before the motion: the translation error is measured at their
+        centroid. Default: at the origin of the frame.
+
+    Returns
+    -------
+    translation : float
+        Distance between where the two transforms put that centroid, metres. (Measured at the
+        object, not at an arbitrary origin, which a rotation error would move by its distance
+        from the axis.)
+    rotation : float
+        Angle of ``R_estimate R_true^T``, radians in [0, pi].
+    """
+    A = _rigid(T_estimate, "T_estimate")
+    B = _rigid(T_true, "T_true")
+    if points is None:
+        c = np.zeros(3)
+    else:
+        p = np.array(points, dtype=np.float64)
+        if p.ndim != 2 or p.shape[1] != 3 or len(p) == 0 or not np.all(np.isfinite(p)):
+            raise InputError(f"points must be a non-empty, finite (n, 3) array, got shape {p.shape}")
+        c = p.mean(axis=0)
+    d = (A[:3, :3] - B[:3, :3]) @ c + (A[:3, 3] - B[:3, 3])
+    cos = (np.trace(A[:3, :3] @ B[:3, :3].T) - 1.0) / 2.0
+    return float(np.linalg.norm(d)), float(math.acos(min(1.0, max(-1.0, cos))))
