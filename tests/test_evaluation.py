@@ -104,11 +104,20 @@ def test_obb_stable_imagination_classifies_and_stands_a_chair_up():
     assert p.info["n_stable_poses"] <= 6
 
 
-def test_predict_rejects_unknown_and_unbuilt_methods():
+def test_incomplete_imagination_sees_an_overturned_chair_from_one_scan():
+    # Upside down on its seat, one scan sees the legs and the back but not the seat's top; the
+    # incomplete model still sits, and its functional pose stands the real chair up.
+    chair = generate("four_leg_chair", 1)
+    Q = chairprep.rzyx(0.0, np.pi, 0.0)
+    p = baselines.incomplete_imagination(_rotated(chair.mesh, Q))
+    assert p.is_chair is True
+    assert chairprep.functional_pose_correct(p.rotation @ Q, p.height, chair.upright_rotation, 0.0)
+    assert p.info["model_vertices"] > 100
+
+
+def test_predict_rejects_unknown_methods():
     with pytest.raises(InputError, match="unknown method"):
         baselines.predict("guess", chairprep.objects.cuboid())
-    with pytest.raises(InputError, match="perception"):
-        baselines.predict("incomplete_imagination", chairprep.objects.cuboid())
 
 
 # ---------------------------------------------------------------------------------------------
@@ -186,7 +195,7 @@ def test_baselines_are_not_run_on_non_chairs_and_the_table_has_the_paper_layout(
     report = evaluation.evaluate(small, methods=["obb_random", "obb_select"], trials=1, executor="serial")
     assert {r.object for r in report.results} == {"four_leg_chair_s0", "sled_chair_s0"}
     md = report.markdown()
-    for title in ["OBB Random", "OBB Select", "Incomplete Object Model + Imagination", "13.3%", "26.7%"]:
+    for title in ["OBB Random", "OBB Select", "13.3%", "26.7%"]:
         assert title in md
     assert report.n_objects == 3
     d = json.loads(report.to_json())
@@ -221,7 +230,6 @@ def test_ray_executor_matches_serial(small):
 
 @pytest.mark.parametrize("kw, match", [
     (dict(methods=["guess"]), "unknown method"),
-    (dict(methods=["incomplete_imagination"]), "perception"),
     (dict(methods=[]), "no method"),
     (dict(methods=["obb_random", "obb_random"]), "repeat"),
     (dict(trials=0), "trials"),

@@ -24,14 +24,17 @@ The methods (Meng et al., section V-A, Table I):
 - ``imagination``: the full method, :func:`chairprep.imagine` (stable-pose imagination, then
   sitting imagination).
 
-The paper's sixth row, *Incomplete Object Model + Imagination*, needs a single-view
-reconstruction (the perception module); it is listed in :data:`METHODS` with no predictor yet.
+- ``incomplete_imagination``: the object is put on the table as handed over (the physics engine
+  settles it), scanned once by the simulated wrist camera (:mod:`chairprep.perception`),
+  reconstructed from that one scan (the side on the table is missing), and imagination runs on
+  that incomplete model; its functional pose, applied to the real object, is dropped and judged.
 """
 
 from __future__ import annotations
 
 import functools
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -234,6 +237,34 @@ def imagination(obj, *, seed: int = 0, threads: int = 0, **imagine_kwargs) -> Pr
     return _from_imagination("imagination", im, t0)
 
 
+def incomplete_imagination(obj, *, seed: int = 0, threads: int = 0, **imagine_kwargs) -> Prediction:
+    """Incomplete Object Model + Imagination: imagination on a single-scan reconstruction."""
+    from .perception import place_on_table, reconstruct, scan
+    from .perception.active import _without_specks
+
+    t0 = time.perf_counter()
+    mesh = _as_mesh(obj)
+    T_fc = mesh.T_file_from_canonical
+    as_given = trimesh.Trimesh(mesh.vertices @ T_fc[:3, :3].T + T_fc[:3, 3], mesh.faces, process=False)
+    scene = place_on_table(as_given, np.eye(3), seed=seed)
+    model = reconstruct(scan(scene, seed=seed), seed=seed)
+    # Noise specks would read as separate objects at intake; the model is the large part.
+    surface, _ = _without_specks(model.mesh)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # an open scan: voxel mass, by design
+        im = imagine(load_mesh(surface, name="incomplete_model"), seed=seed, threads=threads, **imagine_kwargs)
+    info = {"correct_sittings": [int(n) for n in im.correct_sittings], "functional_index": im.functional_index,
+            "n_stable_poses": len(im.stable_poses), "model_vertices": len(model.mesh.vertices),
+            "timings": dict(im.timings)}
+    if not im.is_chair:
+        return Prediction("incomplete_imagination", False, None, None, time.perf_counter() - t0, info)
+    # The model is in the scan's world frame, where the object's file frame sits at the scene's
+    # pose: the object's own proposal is R_model · R_scene; drop the real object from it.
+    proposal = im.functional_pose.rotation @ scene.rotation
+    p = _settled_prediction("incomplete_imagination", mesh, proposal, seed, threads, t0, info)
+    return Prediction(p.method, True, p.rotation, p.height, p.seconds, p.info)
+
+
 def _from_imagination(method: str, im, t0: float) -> Prediction:
     f = im.functional_pose if im.is_chair else None
     info = {"correct_sittings": [int(n) for n in im.correct_sittings], "functional_index": im.functional_index,
@@ -249,7 +280,8 @@ METHODS: dict[str, Method] = {
         Method("obb_random", "OBB Random", False, 0.133, obb_random),
         Method("obb_select", "OBB Select", False, 0.267, obb_select),
         Method("obb_stable_imagination", "OBB Stable + Imagination", True, 0.767, obb_stable_imagination),
-        Method("incomplete_imagination", "Incomplete Object Model + Imagination", True, 0.800, None),
+        Method("incomplete_imagination", "Incomplete Object Model + Imagination", True, 0.800,
+               incomplete_imagination),
         Method("imagination", "Stable poses + Imagination (ours)", True, 1.0, imagination),
     ]
 }
