@@ -169,7 +169,11 @@ def run_one(obj: dict, pose_seed: int, args) -> dict:
     row: dict = {"object": obj["name"], "pose_seed": pose_seed, "seed": args.seed, "n_handles": len(obj["handles"])}
     t0 = time.perf_counter()
     try:
-        result = active_reconstruction(obj["mesh"], rotation, handles=obj["handles"], seed=args.seed)
+        # Adult-size reference chairs lying on a side need a bigger table than the lab default.
+        size = float(np.ptp(np.asarray(obj["mesh"].vertices), axis=0).max())
+        table = (max(1.2, 2.5 * size), max(0.8, 2.5 * size), 0.05)
+        result = active_reconstruction(obj["mesh"], rotation, handles=obj["handles"], seed=args.seed,
+                                       table_size=table)
     except Exception as e:  # noqa: BLE001 -- recorded, the benchmark goes on
         row["error"] = f"{type(e).__name__}: {e}"
         row["traceback"] = traceback.format_exc()

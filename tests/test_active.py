@@ -469,3 +469,10 @@ def test_the_reconstruct_command_refuses_a_bad_rotation(capsys):
     assert "not both" in capsys.readouterr().err
     assert main(["reconstruct", "no/such/mesh.obj"]) == 1
     assert "no such mesh" in capsys.readouterr().err
+
+
+def test_active_reconstruction_uses_the_table_it_is_given():
+    # A 0.3 m chair does not fit on a 0.2 m table: the first placement refuses it.
+    chair = generate("four_leg_chair", 0)
+    with pytest.raises(InputError, match="table"):
+        active_reconstruction(chair.mesh, table_size=(0.2, 0.2, 0.05))

@@ -43,7 +43,7 @@ from ..poses import as_rotation, perceptible_difference
 from .camera import DepthNoise, _inverse, _seed
 from .reconstruction import Reconstruction, _transform_plane, fuse_scans, reconstruct
 from .registration import Registration, default_voxel_sizes, register, transform_error
-from .scene import place_on_table, scan
+from .scene import DEFAULT_TABLE_SIZE, place_on_table, scan
 from .tags import TagDetection, _check_handles, detect_tags
 
 __all__ = [
@@ -349,6 +349,7 @@ def active_reconstruction(
     viewpoints: Sequence[Any] | None = None,
     noise: DepthNoise | None = None,
     stable_pose_kwargs: dict | None = None,
+    table_size: Sequence[float] = DEFAULT_TABLE_SIZE,
 ) -> ActiveReconstruction:
     """Scan an object, turn it into the most different stable pose, scan again, and fuse both scans.
 
@@ -408,6 +409,9 @@ def active_reconstruction(
     stable_pose_kwargs : dict, optional
         Options of :func:`chairprep.imagine_stable_poses` on the incomplete model (e.g.
         ``{"n_pitch": 12, "n_roll": 12}``); not ``drop_rotations`` or ``seed``.
+    table_size : (3,) float
+        Table (x, y, thickness) in metres, as for :func:`place_on_table` (an adult-size chair
+        lying on its side needs more than the default 1.2 m × 0.8 m).
 
     Returns
     -------
@@ -460,7 +464,7 @@ def active_reconstruction(
         return out
 
     # 1. The object as it lies: the incomplete model.
-    scene1 = timed("place_1", place_on_table, loaded, R0, seed)
+    scene1 = timed("place_1", place_on_table, loaded, R0, seed, table_size=table_size)
     frames1 = tuple(timed("scan_1", scan, scene1, viewpoints, None, noise, seeds["scan_1"]))
     initial = timed("reconstruct_1", reconstruct, frames1, seed=seed)
 
@@ -479,7 +483,7 @@ def active_reconstruction(
     # 3. Turn the object into that coset (release it in the chosen orientation), scan again.
     R_s = np.array(stable[index].rotation)
     drop_rotation = R_s @ scene1.rotation
-    scene2 = timed("place_2", place_on_table, loaded, drop_rotation, seed)
+    scene2 = timed("place_2", place_on_table, loaded, drop_rotation, seed, table_size=table_size)
     frames2 = tuple(timed("scan_2", scan, scene2, viewpoints, None, noise, seeds["scan_2"]))
     second = timed("reconstruct_2", reconstruct, frames2, seed=seed)
 
