@@ -107,6 +107,20 @@ def _rigid(value: Any, what: str) -> np.ndarray:
     return T
 
 
+def _frame_list(frames: Any) -> list:
+    """``frames`` as a list of DepthFrame (possibly empty), or an InputError naming what is not."""
+    if isinstance(frames, DepthFrame):
+        raise InputError("frames must be a list of DepthFrame; wrap a single frame in a list")
+    try:
+        frames = list(frames)
+    except TypeError:
+        raise InputError(f"frames must be a list of DepthFrame, got {type(frames).__name__}") from None
+    for i, f in enumerate(frames):
+        if not isinstance(f, DepthFrame):
+            raise InputError(f"frames[{i}] must be a DepthFrame, got {type(f).__name__}")
+    return frames
+
+
 def _read_only(array: np.ndarray) -> np.ndarray:
     array.setflags(write=False)
     return array

@@ -69,7 +69,7 @@ from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from ..errors import InputError, ReconstructionError
-from .camera import DepthFrame, _number, _seed
+from .camera import DepthFrame, _frame_list, _number, _seed
 
 __all__ = ["Reconstruction", "ReconstructionError", "reconstruct", "fuse_scans", "chamfer_distance"]
 
@@ -205,17 +205,10 @@ def _points(value: Any, what: str) -> np.ndarray:
 
 
 def _check_frames(frames: Any) -> list[DepthFrame]:
-    if isinstance(frames, DepthFrame):
-        raise InputError("frames must be a list of DepthFrame; wrap a single frame in a list")
-    try:
-        frames = list(frames)
-    except TypeError:
-        raise InputError(f"frames must be a list of DepthFrame, got {type(frames).__name__}") from None
+    frames = _frame_list(frames)
     if not frames:
         raise InputError("frames is empty: give at least one DepthFrame (see chairprep.perception.scan)")
     for i, f in enumerate(frames):
-        if not isinstance(f, DepthFrame):
-            raise InputError(f"frames[{i}] must be a DepthFrame, got {type(f).__name__}")
         T = np.asarray(f.T_world_camera)
         if T.shape != (4, 4) or not np.all(np.isfinite(T)):
             raise InputError(f"frames[{i}].T_world_camera must be a finite (4, 4) pose")

@@ -22,7 +22,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..errors import InputError
-from .camera import DepthFrame, _number, _seed
+from .camera import DepthFrame, _frame_list, _number, _seed
 from .scene import Scene
 
 __all__ = ["TagDetection", "detect_tags", "tag_pose_in_object"]
@@ -193,15 +193,7 @@ def detect_tags(
 
     if not isinstance(scene, Scene):
         raise InputError(f"scene must be a Scene, got {type(scene).__name__}")
-    if isinstance(frames, DepthFrame):
-        raise InputError("frames must be a list of DepthFrame; wrap a single frame in a list")
-    try:
-        frames = list(frames)
-    except TypeError:
-        raise InputError(f"frames must be a list of DepthFrame, got {type(frames).__name__}") from None
-    for i, f in enumerate(frames):
-        if not isinstance(f, DepthFrame):
-            raise InputError(f"frames[{i}] must be a DepthFrame, got {type(f).__name__}")
+    frames = _frame_list(frames)
     handles = _check_handles(handles)
     position_noise = _number(position_noise, "position_noise", lo=0.0, hi=1.0)
     angle_noise = _number(angle_noise, "angle_noise", lo=0.0, hi=math.pi)
