@@ -10,6 +10,7 @@
 #![warn(missing_docs)]
 
 pub mod agent;
+pub mod body;
 pub mod classify;
 pub mod error;
 mod guard;
@@ -51,6 +52,10 @@ pub mod math {
     }
 }
 
+pub use body::{
+    simulate_body, BodyDropParams, BodyMass, BodyOutcome, BodySpec, ContactPoint, Primitive,
+    PrimitiveContacts, PrimitiveShape,
+};
 pub use error::{EngineError, Result};
 pub use pose::{perceptible_difference, Equivalence, Pose};
 pub use settle::SettleParams;

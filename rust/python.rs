@@ -7,6 +7,7 @@ use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use crate::body;
 use crate::classify::{self, SittingImaginationParams};
 use crate::error::EngineError;
 use crate::math::{Mat3, Vec3};
@@ -763,6 +764,252 @@ fn imagine_sitting<'py>(
     })
 }
 
+/// One primitive from Python: `(kind, dims, rotation (3, 3), translation (3,))`.
+type PyPrimitive<'py> = (
+    String,
+    Vec<f64>,
+    PyReadonlyArray2<'py, f64>,
+    PyReadonlyArray1<'py, f64>,
+);
+
+fn vec3_arg(name: &str, a: &PyReadonlyArray1<'_, f64>) -> PyResult<Vec3> {
+    let v = a.as_array();
+    if v.len() != 3 {
+        return Err(PyValueError::new_err(format!(
+            "{name} must have shape (3,), got {:?}",
+            v.shape()
+        )));
+    }
+    Ok(Vec3::new(v[0], v[1], v[2]))
+}
+
+fn body_primitive(py: Python<'_>, i: usize, p: &PyPrimitive<'_>) -> PyResult<body::Primitive> {
+    let (kind, dims, rotation, translation) = p;
+    let want = |n: usize| -> PyResult<()> {
+        if dims.len() == n {
+            Ok(())
+        } else {
+            Err(to_py_err(
+                py,
+                EngineError::InvalidParameter(format!(
+                    "primitive {i} ({kind}) needs {n} dimensions, got {}",
+                    dims.len()
+                )),
+            ))
+        }
+    };
+    let shape = match kind.as_str() {
+        "ball" => {
+            want(1)?;
+            body::PrimitiveShape::Ball { radius: dims[0] }
+        }
+        "capsule" => {
+            want(2)?;
+            body::PrimitiveShape::Capsule {
+                half_length: dims[0],
+                radius: dims[1],
+            }
+        }
+        "cuboid" => {
+            want(3)?;
+            body::PrimitiveShape::Cuboid {
+                half_extents: Vec3::new(dims[0], dims[1], dims[2]),
+            }
+        }
+        _ => {
+            return Err(to_py_err(
+                py,
+                EngineError::InvalidParameter(format!(
+                    "primitive {i}: unknown kind {kind:?}; use 'ball', 'capsule' or 'cuboid'"
+                )),
+            ))
+        }
+    };
+    Ok(body::Primitive {
+        shape,
+        pose: Pose::new(
+            mat3(&format!("primitive {i} rotation"), rotation)?,
+            vec3_arg(&format!("primitive {i} translation"), translation)?,
+        ),
+    })
+}
+
+/// One rigid compound body of primitives released at rest at `(start_rotation,
+/// start_position)` (body frame → world) onto the fixed object made of convex `pieces` at
+/// `(object_rotation, object_position)` (object frame → world) on the ground z = 0, simulated for
+/// `duration` s. An empty `pieces` list means the bare ground. Primitives are
+/// `(kind, dims, rotation, translation)` in the body frame: `"ball"` `(radius,)`, `"capsule"`
+/// `(half_length, radius)` along its local z, `"cuboid"` `(hx, hy, hz)` half extents. The mass is
+/// spread uniformly over the primitives unless `center_of_mass` and `inertia` are given too.
+#[pyfunction]
+#[pyo3(signature = (primitives, mass, start_rotation, start_position, pieces, object_rotation,
+    object_position, *, center_of_mass = None, inertia = None, duration = 3.0, dt = 1.0 / 60.0,
+    substeps = 4, sample_every = 6, friction = 0.8, restitution = 0.0, linear_damping = 0.0,
+    angular_damping = 0.0, contact_distance = 0.005))]
+#[allow(clippy::too_many_arguments)]
+fn simulate_body<'py>(
+    py: Python<'py>,
+    primitives: Vec<PyPrimitive<'py>>,
+    mass: f64,
+    start_rotation: PyReadonlyArray2<'py, f64>,
+    start_position: PyReadonlyArray1<'py, f64>,
+    pieces: Vec<(PyReadonlyArray2<'py, f64>, PyReadonlyArray2<'py, i64>)>,
+    object_rotation: PyReadonlyArray2<'py, f64>,
+    object_position: PyReadonlyArray1<'py, f64>,
+    center_of_mass: Option<PyReadonlyArray1<'py, f64>>,
+    inertia: Option<PyReadonlyArray2<'py, f64>>,
+    duration: f64,
+    dt: f64,
+    substeps: usize,
+    sample_every: usize,
+    friction: f64,
+    restitution: f64,
+    linear_damping: f64,
+    angular_damping: f64,
+    contact_distance: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let prims = primitives
+        .iter()
+        .enumerate()
+        .map(|(i, p)| body_primitive(py, i, p))
+        .collect::<PyResult<Vec<_>>>()?;
+    let mass = match (&center_of_mass, &inertia) {
+        (None, None) => body::BodyMass::Uniform(mass),
+        (Some(c), Some(i)) => body::BodyMass::Given(mass_props(mass, c, i)?),
+        _ => {
+            return Err(to_py_err(
+                py,
+                EngineError::InvalidParameter(
+                    "give both center_of_mass and inertia, or neither".into(),
+                ),
+            ))
+        }
+    };
+    let spec = body::BodySpec {
+        primitives: prims,
+        mass,
+    };
+    let start = Pose::new(
+        mat3("start_rotation", &start_rotation)?,
+        vec3_arg("start_position", &start_position)?,
+    );
+    let object_pose = Pose::new(
+        mat3("object_rotation", &object_rotation)?,
+        vec3_arg("object_position", &object_position)?,
+    );
+    let pieces = pieces
+        .iter()
+        .map(|(v, f)| mesh_data(v, f))
+        .collect::<PyResult<Vec<_>>>()?;
+    let params = body::BodyDropParams {
+        dt,
+        substeps,
+        duration,
+        sample_every,
+        friction,
+        restitution,
+        linear_damping,
+        angular_damping,
+        contact_distance,
+    };
+    let out = py
+        .detach(|| {
+            let object = if pieces.is_empty() {
+                None
+            } else {
+                Some(body::fixed_object_from_pieces(pieces, &object_pose)?)
+            };
+            body::simulate_body(object.as_ref(), &spec, &start, &params)
+        })
+        .map_err(|e| to_py_err(py, e))?;
+
+    let d = PyDict::new(py);
+    d.set_item("steps", out.steps)?;
+    d.set_item("times", out.times.clone().into_pyarray(py))?;
+    d.set_item(
+        "positions",
+        array_of_vec3(
+            py,
+            &out.poses.iter().map(|p| p.translation).collect::<Vec<_>>(),
+        ),
+    )?;
+    d.set_item(
+        "rotations",
+        rotations(py, out.poses.iter().map(|p| p.rotation)),
+    )?;
+    let fp = out.final_pose;
+    d.set_item(
+        "final_rotation",
+        Array2::from_shape_vec((3, 3), mat_to_rows(&fp.rotation).concat())
+            .expect("3 x 3")
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        "final_position",
+        fp.translation.to_array().to_vec().into_pyarray(py),
+    )?;
+    d.set_item(
+        "linear_velocity",
+        out.linear_velocity.to_array().to_vec().into_pyarray(py),
+    )?;
+    d.set_item(
+        "angular_velocity",
+        out.angular_velocity.to_array().to_vec().into_pyarray(py),
+    )?;
+    d.set_item("linear_speed", out.linear_speed())?;
+    d.set_item("angular_speed", out.angular_speed())?;
+    d.set_item("mass", out.mass.mass)?;
+    d.set_item(
+        "center_of_mass",
+        out.mass.center_of_mass.to_array().to_vec().into_pyarray(py),
+    )?;
+    d.set_item(
+        "inertia",
+        Array2::from_shape_vec((3, 3), mat_to_rows(&out.mass.inertia).concat())
+            .expect("3 x 3")
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        "object_contacts",
+        out.contacts
+            .iter()
+            .map(|c| c.object.len() as i64)
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        "ground_contacts",
+        out.contacts
+            .iter()
+            .map(|c| c.ground.len() as i64)
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
+    // Every contact point, flattened: which primitive, with what (0 object, 1 ground), where.
+    let mut prim = Vec::new();
+    let mut with = Vec::new();
+    let mut pos = Vec::new();
+    let mut nrm = Vec::new();
+    let mut dist = Vec::new();
+    for (i, c) in out.contacts.iter().enumerate() {
+        for (k, list) in [(0i64, &c.object), (1i64, &c.ground)] {
+            for p in list {
+                prim.push(i as i64);
+                with.push(k);
+                pos.push(p.position);
+                nrm.push(p.normal);
+                dist.push(p.distance);
+            }
+        }
+    }
+    d.set_item("contact_primitive", prim.into_pyarray(py))?;
+    d.set_item("contact_with", with.into_pyarray(py))?;
+    d.set_item("contact_position", array_of_vec3(py, &pos))?;
+    d.set_item("contact_normal", array_of_vec3(py, &nrm))?;
+    d.set_item("contact_distance", dist.into_pyarray(py))?;
+    Ok(d)
+}
+
 /// d_pcp(R1, R2) = arccos(n_zᵀ R2 R1ᵀ n_z), radians.
 #[pyfunction]
 fn perceptible_difference(
@@ -799,6 +1046,7 @@ fn chairprep_engine(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(zyx_angles, m)?)?;
     m.add_function(wrap_pyfunction!(imagine_sitting, m)?)?;
     m.add_function(wrap_pyfunction!(default_sam_thresholds, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate_body, m)?)?;
     m.add_class::<SittingRun>()?;
     Ok(())
 }

@@ -220,7 +220,7 @@ def test_icp_recovers_a_known_transform(with_normals):
     target, target_faces = trimesh.sample.sample_surface(mesh, 20_000, seed=1)  # other samples
     T = np.eye(4)
     T[:3, :3] = Rotation.from_rotvec(math.radians(8.0) * np.array([1.0, -2.0, 0.5]) / math.sqrt(5.25)).as_matrix()
-    T[:3, 3] = [0.012, -0.01, 0.013]  # 2 cm
+    T[:3, 3] = [0.024, -0.02, 0.026]  # 4 cm
     rng = np.random.default_rng(0)
     target = target @ T[:3, :3].T + T[:3, 3] + rng.normal(0.0, 0.001, target.shape)
     kwargs = {}
@@ -235,8 +235,12 @@ def test_icp_recovers_a_known_transform(with_normals):
     assert result.fitness > 0.9 and result.inlier_rmse < 0.004
     assert not result.transform.flags.writeable
     # From a far guess with only a fine level, ICP cannot get there: the levels matter.
-    coarse_free = register(source, target, voxel_sizes=[0.004], **kwargs)
-    assert transform_error(coarse_free.transform, T, source)[0] > 0.005
+    try:
+        coarse_free = register(source, target, voxel_sizes=[0.004], **kwargs)
+    except InputError:  # no point pairs within reach at all
+        pass
+    else:
+        assert transform_error(coarse_free.transform, T, source)[0] > 0.005
 
 
 def test_register_refuses_bad_input():
@@ -440,7 +444,8 @@ def test_a_chair_on_its_side_is_tracked_by_its_tags():
     assert t_err < 0.005 and math.degrees(r_err) < 1.0, (t_err * 1000, math.degrees(r_err))
     truth = exterior_surface_samples(result.scenes[0].object_world(), 20_000)
     before, after = coverage(result.initial.points, truth), coverage(result.complete.points, truth)
-    assert after > 0.95 and after > before + 0.1, (before, after)
+    # The second scan fills most of what the first one missed (the side that lay on the table).
+    assert after > 0.95 and (after - before) / (1.0 - before) > 0.8, (before, after)
 
 
 # --------------------------------------------------------------------------------------------

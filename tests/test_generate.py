@@ -273,29 +273,35 @@ def test_handles_fields_and_frames(kind, seed):
 
 
 @pytest.mark.parametrize("kind", CHAIRS)
-def test_one_handle_near_each_corner_of_the_seat(kind):
+def test_one_radial_handle_at_the_middle_of_each_side_of_the_seat(kind):
+    # Front, left, back, right: tag k points k * 90 degrees counter-clockwise from the front (+x).
+    outward = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
     for seed in SEEDS:
         obj = generate(kind, seed)
         p = obj.params
         depth = p.get("seat_depth", p.get("seat_diameter"))
-        # The seat's front edge is the chair's, but for a sled's runners that may stick out.
+        width = p.get("seat_width", p.get("seat_diameter"))
+        # The seat's front edge is the chair's, but for a sled's runners that may stick out; the
+        # footprint is centred in y and the seat is symmetric about y = 0.
         centre = np.array([obj.mesh.bounds[1, 0] - p.get("rail_overhang", 0.0) - depth / 2, 0.0])
-        rel = np.array([h.pose[:2, 3] for h in obj.handles]) - centre
-        if kind == "round_seat_chair":
-            # At 90° steps from the front, counter-clockwise seen from above, under the seat.
-            angles = np.degrees(np.arctan2(rel[:, 1], rel[:, 0])) % 360
-            np.testing.assert_allclose(angles, [0.0, 90.0, 180.0, 270.0], atol=1e-9)
-            assert np.all(np.linalg.norm(rel, axis=1) > depth / 4)
-            corners = np.vstack([h.corners[:, :2] for h in obj.handles]) - centre
-            assert np.linalg.norm(corners, axis=1).max() < 0.95 * depth / 2  # inside the seat's polygon
-        else:
-            # Counter-clockwise seen from above from the front-left corner, one per corner: the
-            # bar's outer end within 6 cm of the seat's edges, and inside them.
-            np.testing.assert_array_equal(np.sign(rel), [[1, 1], [-1, 1], [-1, -1], [1, -1]])
-            half = np.array([depth / 2, p["seat_width"] / 2])
-            reach = np.array([np.abs(h.pose[:2, :2]) @ h.size[:2] / 2 for h in obj.handles])  # xy half-extents
-            outer = np.abs(rel) + reach
-            assert np.all(outer < half) and np.all(outer > half - 0.06), (obj.name, outer, half)
+        for h, direction in zip(obj.handles, outward):
+            x_axis = h.pose[:3, 0]
+            assert x_axis[2] == pytest.approx(0.0, abs=1e-12)  # horizontal
+            np.testing.assert_allclose(x_axis[:2], direction, atol=1e-12)  # radial, away from the centre
+            rel = h.pose[:2, 3] - centre
+            tangent = np.array([-direction[1], direction[0]])
+            assert rel @ tangent == pytest.approx(0.0, abs=1e-9), (obj.name, h.tag_id)  # on the mid-line
+            # Distances of the bar's ends from the centre, along its outward direction.
+            outer = rel @ direction + h.size[0] / 2
+            inner = rel @ direction - h.size[0] / 2
+            assert 0.0 < inner < outer, (obj.name, h.tag_id, inner, outer)  # the inner end toward the centre
+            if kind == "round_seat_chair":
+                edge = depth / 2
+            elif kind == "sled_chair" and h.tag_id in (1, 3):
+                edge = width / 2 - p["rail_width"]  # the runner's inner face (and its uprights')
+            else:
+                edge = depth / 2 if h.tag_id in (0, 2) else width / 2
+            assert 0.005 <= edge - outer <= 0.025, (obj.name, h.tag_id, edge - outer)
 
 
 @pytest.mark.parametrize("kind", CHAIRS)
@@ -356,14 +362,19 @@ def test_handles_hang_from_the_seat_and_touch_nothing_else(kind, seed):
         # The bar shares no volume with any other part (box bounds cover cylinders and slabs).
         for part in body_parts + [b for b in bars if b is not bar]:
             assert interior_overlap(bar.bounds, part.bounds) <= 1e-9, (obj.name, h.tag_id)
-        # Room for a parallel-jaw grasp: a 2 cm x 1 cm finger each side of the bar, from its top to
-        # 2 cm below it, is clear of the body.
+        # Room for a parallel-jaw grasp across the bar (along handle y, tangential): on both
+        # sides, 2 cm out from the bar along its whole length and its whole height, nothing but
+        # the seat above; and a 2 cm x 1 cm finger each side, from the bar's top to 2 cm below it.
         size = h.size
         for side in (-1, 1):
+            y_near, y_far = side * size[1] / 2, side * (size[1] / 2 + 0.02)
+            room = handle_box(h, [-size[0] / 2, min(y_near, y_far), -size[2] / 2],
+                              [size[0] / 2, max(y_near, y_far), size[2] / 2])
             y_near, y_far = side * (size[1] / 2 + 0.002), side * (size[1] / 2 + 0.012)
             finger = handle_box(h, [-0.01, min(y_near, y_far), -size[2] / 2],
                                 [0.01, max(y_near, y_far), size[2] / 2 + 0.02])
             for part in body_parts:
+                assert interior_overlap(room, part.bounds) <= 1e-9, (obj.name, h.tag_id, side)
                 assert interior_overlap(finger, part.bounds) <= 1e-9, (obj.name, h.tag_id, side)
 
 

@@ -255,6 +255,120 @@ def _cmd_reconstruct(args) -> int:
     return 0
 
 
+GENERATED_PREFIX = "generated:"
+
+
+def _object_spec(spec: str):
+    """``(mesh, handles)`` of ``example:NAME``, ``generated:KIND[:SEED]`` or a mesh file (no handles)."""
+    from .errors import InputError
+    from .objects import example
+    from .objects.generate import KINDS, generate
+
+    if spec.startswith(GENERATED_PREFIX):
+        kind, _, seed = spec[len(GENERATED_PREFIX):].partition(":")
+        if kind not in KINDS:
+            raise InputError(f"unknown generated kind {kind!r}; choose one of {sorted(KINDS)}")
+        try:
+            seed_value = int(seed) if seed else 0
+        except ValueError:
+            raise InputError(f"the seed of {spec!r} must be an integer") from None
+        obj = generate(kind, seed_value)
+        return obj.mesh, obj.handles
+    if spec.startswith(EXAMPLE_PREFIX):
+        name = spec[len(EXAMPLE_PREFIX):]
+        if name == "kiddie_chair":  # the generated chair: its handles carry tags
+            obj = generate("four_leg_chair", 0)
+            return obj.mesh, obj.handles
+        return example(name), ()
+    if not Path(spec).is_file():
+        raise FileNotFoundError(f"no such mesh file: {spec}")
+    return spec, ()
+
+
+def _print_prepare(report, quiet: bool) -> None:
+    for st in report.stages:
+        flag = "ok " if st.ok else "NO "
+        extra = ""
+        if "error" in st.details:
+            extra = f"  ({st.details['error']})"
+        print(f"  {flag} {st.name:<22} {st.seconds:6.2f} s{extra}")
+    print(f"outcome: {report.outcome} -- {report.message} (total {report.timings.get('total', 0.0):.1f} s)")
+
+
+def _run_prepare(mesh, handles, rotation, args) -> int:
+    from .prepare import prepare
+
+    bar = None
+    if not args.quiet:
+        from tqdm import tqdm
+
+        bar = tqdm(total=14, desc="prepare", file=sys.stderr, leave=False, bar_format="{desc}: {n_fmt} stages {elapsed}")
+
+    def progress(name: str) -> None:
+        if bar is not None:
+            bar.set_description(name)
+            bar.update(1)
+
+    try:
+        report = prepare(mesh, handles=handles, rotation=rotation, seed=args.seed, progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    _print_prepare(report, args.quiet)
+    if args.json:
+        Path(args.json).write_text(report.to_json(indent=2))
+        print(f"wrote {args.json}")
+    if getattr(args, "figure", None):
+        from .figures_prepare import prepare_figure
+
+        prepare_figure(report, args.figure)
+        print(f"wrote {args.figure}")
+    if getattr(args, "record", None):
+        from .recording import record
+
+        record(report, args.record)
+        print(f"wrote {args.record} (open it with: rerun {args.record})")
+    return 0 if report.outcome in ("seated", "not_a_chair") else 3
+
+
+def _cmd_prepare(args) -> int:
+    mesh, handles = _object_spec(args.mesh)
+    if args.random_pose:
+        from scipy.spatial.transform import Rotation
+
+        rotation = Rotation.random(random_state=np.random.default_rng(args.seed)).as_matrix()
+    else:
+        rotation = _parse_rotation(args)
+    return _run_prepare(mesh, handles, rotation, args)
+
+
+def _cmd_demo(args) -> int:
+    from .objects.generate import generate
+
+    obj = generate("four_leg_chair", 0)
+    # Lying on its side: turned 90 degrees about its front axis.
+    rotation = np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])
+    print("demo: a child-size four-leg chair lying on its side; the robot makes it ready for the bear")
+    return _run_prepare(obj.mesh, obj.handles, rotation, args)
+
+
+def _cmd_trials(args) -> int:
+    from .trials import run_trials
+
+    with _progress_bar(args.quiet, "trial", "trials") as bar:
+        report = run_trials(args.dataset, poses_per_chair=args.poses_per_chair,
+                            poses_per_non_chair=args.poses_per_non_chair, seed=args.seed,
+                            names=args.objects, progress=lambda done, total, name: bar(done, total))
+    print(report.markdown())
+    if args.json:
+        Path(args.json).write_text(report.to_json(indent=2))
+        print(f"wrote {args.json}")
+    if args.markdown:
+        Path(args.markdown).write_text(report.markdown() + "\n")
+        print(f"wrote {args.markdown}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
 
@@ -376,6 +490,50 @@ def build_parser() -> argparse.ArgumentParser:
     rc.add_argument("--figure", metavar="OUT.png", help="draw depth images of both scans and both models")
     rc.add_argument("--json", metavar="OUT", help="write the summary as JSON to OUT")
     rc.set_defaults(func=_cmd_reconstruct)
+
+    def prepare_options(p):
+        p.add_argument("--seed", type=int, default=0, help="seed of the twin, the planners and imagination (default 0)")
+        p.add_argument("--json", metavar="OUT", help="write the report of every stage as JSON to OUT")
+        p.add_argument("--figure", metavar="OUT.png", help="draw the key moments (scans, models, plans, the bear)")
+        p.add_argument("--record", metavar="RUN.rrd", help="write a rerun recording of the run (needs chairprep[record])")
+        p.add_argument("--quiet", action="store_true", help="no progress display")
+
+    pr = sub.add_parser("prepare", help="the whole task on the simulated twin: scan, imagine, reorient, seat the bear",
+                        description="Put the object on the table in the given (or a random) orientation and run the "
+                                    "whole loop on the simulated twin: scan with the wrist camera, reconstruct, "
+                                    "imagine stable poses, turn the object to show its hidden part, rescan, "
+                                    "register and fuse, imagine sitting, classify, find a functional and "
+                                    "accessible pose, reorient the chair with the arm, walk NAO over and seat the "
+                                    "bear, and judge the seating. Exit status 0 when the bear is seated or the "
+                                    "object is correctly not a chair, 3 otherwise.")
+    pr.add_argument("mesh", help="generated:KIND[:SEED] (tagged handles), example:NAME, or a mesh file (metres; "
+                                 "without handles the arm cannot grasp it)")
+    pose = pr.add_mutually_exclusive_group()
+    pose.add_argument("--rotation", metavar="R", help="initial rotation, 9 numbers row-major (file frame -> world)")
+    pose.add_argument("--pitch", type=float, metavar="P", help="initial pitch in degrees (R = Ry(P) Rx(roll))")
+    pose.add_argument("--random-pose", action="store_true", help="a random initial orientation (from --seed)")
+    pr.add_argument("--roll", type=float, metavar="R", help="initial roll in degrees (with --pitch)")
+    prepare_options(pr)
+    pr.set_defaults(func=_cmd_prepare)
+
+    de = sub.add_parser("demo", help="the whole task on a built-in chair lying on its side",
+                        description="chairprep prepare on generated:four_leg_chair:0 lying on its side.")
+    prepare_options(de)
+    de.set_defaults(func=_cmd_demo)
+
+    tr = sub.add_parser("trials", help="the paper's robot protocol on a dataset: classification, preparation, seating",
+                        description="Run chairprep prepare on every object of a dataset in several functionally "
+                                    "unique random initial poses (5 per chair, 2 per non-chair by default) and print "
+                                    "classification, preparation and seating success next to the paper's numbers.")
+    tr.add_argument("dataset", help="dataset folder (chairprep dataset generate, or the calibration layout)")
+    tr.add_argument("--poses-per-chair", type=int, default=5, metavar="K")
+    tr.add_argument("--poses-per-non-chair", type=int, default=2, metavar="K")
+    tr.add_argument("--objects", nargs="+", metavar="NAME", help="only these objects")
+    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--json", metavar="OUT", help="write every trial as JSON")
+    tr.add_argument("--markdown", metavar="OUT.md", help="write the table as Markdown")
+    tr.add_argument("--quiet", action="store_true", help="no progress bar")
+    tr.set_defaults(func=_cmd_trials)
     return parser
 
 

@@ -7,7 +7,8 @@ that does not know chairprep.
 
 from __future__ import annotations
 
-__all__ = ["ChairprepError", "InputError", "MeshError", "SimulationError", "ReconstructionError"]
+__all__ = ["ChairprepError", "InputError", "MeshError", "SimulationError", "ReconstructionError", "PlanningError",
+           "RobotError"]
 
 
 class ChairprepError(Exception):
@@ -28,3 +29,14 @@ class SimulationError(ChairprepError, RuntimeError):
 
 class ReconstructionError(ChairprepError, RuntimeError):
     """The depth images were valid, but no object could be reconstructed from them."""
+
+
+class PlanningError(ChairprepError, RuntimeError):
+    """A motion could not be planned: no inverse-kinematics solution, or the planner found no
+    collision-free path in its time limit."""
+
+
+class RobotError(ChairprepError, RuntimeError):
+    """A robot (simulated twin or real hardware) could not do what it was asked: an optional
+    driver is missing, the hardware refused a command, or the task is beyond the robot (an
+    object too heavy for the arm, no reachable handle)."""

@@ -8,8 +8,11 @@ of its parts'. Chairs face +x: a sitter looks along +x, the backrest is at -x.
 
 Like the chairs of the paper this project reproduces (Meng et al., "Prepare the Chair for the
 Bear!"), every chair has four grasp handles under its seat (:class:`Handle`): small bars that
-hang from the seat's underside near its corners, each with a fiducial tag on its bottom face, by
-which a parallel-jaw gripper picks the chair up to reorient it and perception tracks its pose.
+hang from the seat's underside at the middle of its four sides, pointing radially outward, each
+with a fiducial tag on its bottom face, by which a parallel-jaw gripper picks the chair up to
+reorient it and perception tracks its pose. Radial bars at mid-side leave room for the hand
+between the legs and let it grasp across the bar from outside and below the seat, with the chair
+upright as well as upside down.
 They stay strictly inside the convex hull of the chair without them, so they change neither its
 bounding boxes nor the faces it can rest on. The block chair, a solid cube under its seat, gets
 four pockets cut into its bottom for them (see :func:`generate`). ``generate(..., handles=False)``
@@ -43,10 +46,12 @@ _REVOLVE_SECTIONS = 40
 # wherever the tag's detection puts them; 2 cm across is well within a Franka hand's stroke.
 _HANDLE_SIZE = (0.07, 0.02, 0.02)  # along the bar, across it (the grasp width), its height
 _TAG_SIZE = 0.016  # a 2 mm margin, so the tag's black border does not run off the bar's edges
-_HANDLE_END_GAP = 0.01  # from a bar's end to a leg or upright: fingers close across, not along
-_HANDLE_SIDE_GAP = 0.02  # beside a bar, outboard: room for a finger
-# Pockets of the block chair: room for fingers beside and below the bar, and a wall between
-# the pocket and the block's outside so that the outside stays as it is.
+# From a bar's outer end to the seat's edge (or a runner's inner face): the bar stays strictly
+# inside the hull of the bare chair, and the hand reaching it from outside clears the edge.
+_HANDLE_INSET = 0.01
+_HANDLE_SIDE_GAP = 0.02  # beside a bar, on both sides across it: room for a finger
+# Pockets of the block chair: the bar and its finger room, open below, with a wall between the
+# pocket and the block's outside so that the outside stays as it is.
 _POCKET_BELOW = 0.03
 _POCKET_WALL = 0.02
 
@@ -65,8 +70,10 @@ class Handle:
 
     Frame of a handle: the origin is at the centre of the bar; z is the outward normal of the
     tag face, the bar's bottom face, so it points down, away from the seat's underside (mesh -z
-    when the chair is upright); x runs along the bar; y = z × x is the direction across the bar,
-    in which a parallel-jaw gripper approaching along -z closes its fingers. Metres.
+    when the chair is upright); x runs along the bar, which is radial: horizontal, pointing
+    outward from the seat's centre, the bar's outer end a centimetre or two inside the seat's
+    edge; y = z × x is the direction across the bar (tangential), in which a parallel-jaw
+    gripper closes its fingers, approaching along -z or tilted outward about y. Metres.
 
     Attributes
     ----------
@@ -78,8 +85,9 @@ class Handle:
         Edge length of the square tag centred on the bar's bottom face (the face at
         z = +size[2] / 2 of the handle frame), metres; its edges are parallel to x and y.
     tag_id : int
-        0..3, unique per chair, counter-clockwise seen from above, starting at the front: at the
-        front-left (+x, +y) corner of a rectangular seat, at the front (+x) of a round one.
+        0..3, unique per chair, by the side of the seat whose middle the bar hangs under and
+        along which its x axis points: 0 front (+x), 1 left (+y), 2 back (-x), 3 right (-y),
+        counter-clockwise seen from above starting at the front.
     """
 
     pose: np.ndarray
@@ -240,17 +248,21 @@ def _handle_pose(x: float, y: float, along, z_top: float) -> np.ndarray:
     return T
 
 
-def _corner_handles(x: float, y: float, z_top: float) -> list[np.ndarray]:
-    """Handles under (±x, ±y), bars along x, counter-clockwise from the front-left corner."""
-    signs = ((1, 1), (-1, 1), (-1, -1), (1, -1))
-    return [_handle_pose(sx * x, sy * y, (1.0, 0.0), z_top) for sx, sy in signs]
+# Outward directions of the sides of a seat by tag_id: front, left, back, right. Exact axes
+# (cos 90° is not 0 in floating point), so the bars stay axis-aligned boxes.
+_SIDES = ((1, 0), (0, 1), (-1, 0), (0, -1))
 
 
-def _ring_handles(radius: float, z_top: float) -> list[np.ndarray]:
-    """Handles at 90° steps on a circle from the front (+x), bars tangential."""
-    # Exact axes (cos 90° is not 0 in floating point), so the bars stay axis-aligned boxes.
-    axes = [(1, 0), (0, 1), (-1, 0), (0, -1)]
-    return [_handle_pose(radius * c, radius * s, (-s, c), z_top) for c, s in axes]
+def _side_handles(x_half: float, y_half: float, z_top: float) -> list[np.ndarray]:
+    """Radial handles under the middle of the four sides of a seat centred at x = y = 0.
+
+    The bars hang from an underside at height ``z_top``, on the seat's mid-lines, each pointing
+    outward (front +x, left +y, back -x, right -y, by tag_id), with their outer ends at
+    ``x_half`` (front and back) and ``y_half`` (left and right) from the centre.
+    """
+    reach = (x_half, y_half, x_half, y_half)
+    return [_handle_pose((r - _HANDLE_SIZE[0] / 2) * c, (r - _HANDLE_SIZE[0] / 2) * s, (c, s), z_top)
+            for (c, s), r in zip(_SIDES, reach)]
 
 
 def _handle_footprint(T: np.ndarray, end_gap: float = 0.0, side_gap: float = 0.0):
@@ -300,13 +312,12 @@ def _seat_dims(rng) -> dict:
 
 
 def _legged_handles(p: dict, handles: bool) -> list[np.ndarray]:
-    """Handles under a rectangular seat on corner legs: between the legs along x, a finger's
-    room in from the sides."""
+    """Handles under a rectangular seat on corner legs: radial, at the middle of each side,
+    midway between two legs, their outer ends just inside the seat's edge."""
     if not handles:
         return []
-    x = p["seat_depth"] / 2 - p["leg"] - _HANDLE_END_GAP - _HANDLE_SIZE[0] / 2
-    y = p["seat_width"] / 2 - _HANDLE_SIDE_GAP - _HANDLE_SIZE[1] / 2
-    return _corner_handles(x, y, p["seat_height"] - p["seat_thickness"])
+    return _side_handles(p["seat_depth"] / 2 - _HANDLE_INSET, p["seat_width"] / 2 - _HANDLE_INSET,
+                         p["seat_height"] - p["seat_thickness"])
 
 
 def _four_leg_chair(rng, handles):
@@ -330,12 +341,11 @@ def _block_chair(rng, handles):
     if not handles:
         return [_box([-d / 2, -w / 2, 0.0], [d / 2, w / 2, h]), back], p, []
     # Nothing under a solid block can be grasped, so the handles hang in pockets in its bottom,
-    # with room for fingers beside and below the bar and a wall left to the block's outside.
+    # with room for fingers beside (across) and below the bar and a wall left to the block's
+    # outside. Fingers close across the bar, so a pocket ends where its bar does.
     depth = _POCKET_BELOW + _HANDLE_SIZE[2]
-    x = d / 2 - _POCKET_WALL - _HANDLE_END_GAP - _HANDLE_SIZE[0] / 2
-    y = w / 2 - _POCKET_WALL - _HANDLE_SIDE_GAP - _HANDLE_SIZE[1] / 2
-    poses = _corner_handles(x, y, depth)
-    pockets = [_handle_footprint(T, _HANDLE_END_GAP, _HANDLE_SIDE_GAP) for T in poses]
+    poses = _side_handles(d / 2 - _POCKET_WALL, w / 2 - _POCKET_WALL, depth)
+    pockets = [_handle_footprint(T, 0.0, _HANDLE_SIDE_GAP) for T in poses]
     return _block_with_pockets([-d / 2, -w / 2, 0.0], [d / 2, w / 2, h], pockets, depth) + [back], p, poses
 
 
@@ -359,10 +369,9 @@ def _sled_chair(rng, handles):
             parts.append(_box([x0, y0, rh], [x0 + u, y1, h - t]))
     poses = []
     if handles:
-        # Between the uprights, and inboard of the runners so that nothing is under the tags.
-        x = d / 2 - u - _HANDLE_END_GAP - _HANDLE_SIZE[0] / 2
-        y = w / 2 - rw - _HANDLE_SIDE_GAP - _HANDLE_SIZE[1] / 2
-        poses = _corner_handles(x, y, h - t)
+        # Midway between the uprights; the side bars end inboard of the runners (and of the
+        # uprights on them), the front and back bars just inside the seat's edge.
+        poses = _side_handles(d / 2 - _HANDLE_INSET, w / 2 - rw - _HANDLE_INSET, h - t)
     return parts, p, poses
 
 
@@ -401,9 +410,12 @@ def _round_seat_chair(rng, handles):
     p.update(bp, back_width=width)
     parts = _round_legs(0.75 * r, p["leg_radius"], 4, h - t, np.pi / 4)
     parts += [_cylinder(r, h - t, h), back]
-    # Midway between the legs (at 45° + k 90°), on their circle: a bar's end stays more than a
-    # centimetre from a leg, and its outer corners well inside the seat's edge.
-    return parts, p, _ring_handles(0.75 * r, h - t) if handles else []
+    # Radial at 0°, 90°, 180° and 270°, midway between the legs (at 45° + k 90°), the outer ends
+    # just inside the seat polygon's inscribed circle, so inside its edge whatever its phase.
+    if not handles:
+        return parts, p, []
+    reach = inscribed - _HANDLE_INSET
+    return parts, p, _side_handles(reach, reach, h - t)
 
 
 # --------------------------------------------------------------------------------------------
@@ -577,11 +589,13 @@ def generate(kind: str, seed: int = 0, handles: bool = True) -> GeneratedObject:
     handles : bool, default True
         Give a chair its four grasp handles (see :class:`Handle`): bars 7 cm long, 2 cm
         across and 2 cm high, each with a 1.6 cm tag, that hang from the seat's underside
-        near its corners (at 90° steps under a round seat), touching it face to face, clear
-        of legs, uprights and runners, with nothing below their tags. The block chair is
-        solid under its seat, so it gets a pocket 5 cm deep cut into its bottom for each
-        handle, and the bar hangs from the pocket's ceiling; the outside of the block is
-        unchanged. The handles lie strictly inside the convex hull of the chair without them.
+        at the middle of its front, left, back and right sides (at 0°, 90°, 180° and 270°
+        under a round seat), touching it face to face, radial, their outer ends 1 cm inside
+        the seat's edge (the sled chair's side bars 1 cm inboard of its runners), with 2 cm
+        of finger room on both sides across them and nothing below their tags. The block
+        chair is solid under its seat, so it gets a pocket 5 cm deep cut into its bottom for
+        each handle, as long as the bar and 6 cm wide, 2 cm in from the block's sides, and
+        the bar hangs from the pocket's ceiling; the outside of the block is unchanged. The handles lie strictly inside the convex hull of the chair without them.
         With False, the mesh is that of the bare chair and ``GeneratedObject.handles`` is
         empty. No effect on non-chairs. The sampled dimensions (``params``) are the same
         either way.

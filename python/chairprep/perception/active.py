@@ -49,6 +49,8 @@ from .tags import TagDetection, _check_handles, detect_tags
 __all__ = [
     "ActiveReconstruction",
     "active_reconstruction",
+    "next_view_pose",
+    "complete_model",
     "next_best_pose",
     "tag_transform",
     "exterior_surface_samples",
@@ -340,6 +342,62 @@ def _rigid_transform_of(R: np.ndarray, t: np.ndarray) -> np.ndarray:
     return T
 
 
+def next_view_pose(initial: Reconstruction, *, seed: int = 0, **stable_pose_kwargs):
+    """Steps 2 of :func:`active_reconstruction`: imagine the incomplete model's stable poses and
+    choose the one that shows what the table hid.
+
+    Returns ``(stable_poses, index, d_pcp, load_warnings, speck_faces_dropped)``: the
+    :class:`~chairprep.imagination.StablePoseResult` of the model without its specks (its file
+    frame is the scan's world frame), the index :func:`next_best_pose` chose from the identity,
+    its d_pcp (radians), what load_mesh warned about the open model (recorded, not re-issued),
+    and how many speck faces were dropped.
+    """
+    from ..imagination import imagine_stable_poses
+
+    with warnings.catch_warnings(record=True) as caught:
+        # The incomplete model is open (the table hid its bottom): load_mesh says so and fills
+        # it with voxels. Expected; recorded rather than re-issued.
+        warnings.simplefilter("always")
+        for_imagination, n_specks = _without_specks(initial.mesh)
+        stable = imagine_stable_poses(for_imagination, seed=seed, **stable_pose_kwargs)
+    index, d_pcp = next_best_pose(stable, np.eye(3))
+    return stable, index, d_pcp, [str(w.message) for w in caught], n_specks
+
+
+def complete_model(initial: Reconstruction, second: Reconstruction, frames1: Sequence, frames2: Sequence,
+                   guess: np.ndarray, *, seed: int = 0, timings: dict | None = None) -> tuple[Registration, Reconstruction]:
+    """Steps 5 and 6 of :func:`active_reconstruction`: refine the object's motion between the
+    scans by ICP from ``guess`` (world 1 to world 2), fuse both scans and express the complete
+    model in world frame 1 without specks. Returns ``(registration, complete)``; ``timings``
+    (optional) receives ``registration`` and ``fusion`` seconds."""
+    timings = {} if timings is None else timings
+    # Both first estimates are within a few millimetres and a degree or so (measured: 1-4 mm),
+    # so the coarsest default level (3 cm voxels for a chair) is skipped: there, surfaces seen
+    # in one scan only pair with others a voxel or two away. The reconstructions' outward vertex
+    # normals keep the underside of a seat (seen in one scan) from pairing with its top (seen in
+    # the other).
+    t = time.perf_counter()
+    voxels = default_voxel_sizes(second.points)[1:]
+    registration = register(initial.points, second.points, guess,
+                            source_normals=initial.mesh.vertex_normals, target_normals=second.mesh.vertex_normals,
+                            voxel_sizes=voxels)
+    timings["registration"] = time.perf_counter() - t
+    T = np.array(registration.transform)
+    t = time.perf_counter()
+    fused = fuse_scans([frames1, frames2], [T, np.eye(4)], reference=1, seed=seed)
+    timings["fusion"] = time.perf_counter() - t
+    T_first_from_second = _inverse(T)
+    model, n_specks_complete = _without_specks(fused.mesh)
+    model.apply_transform(T_first_from_second)
+    complete = Reconstruction(
+        mesh=model, points=model.vertices.copy(), table_plane=initial.table_plane,
+        timings=fused.timings, params={**fused.params, "frame": "world frame of the first scan",
+                                       "table_planes": [_transform_plane(np.asarray(p), T_first_from_second).tolist()
+                                                        for p in fused.params["table_planes"]],
+                                       "speck_faces_dropped": n_specks_complete})
+    return registration, complete
+
+
 def active_reconstruction(
     mesh: Any,
     rotation: Any = None,
@@ -426,7 +484,6 @@ def active_reconstruction(
     ReconstructionError
         A scan could not be reconstructed.
     """
-    from ..imagination import imagine_stable_poses
     from ..mesh import Mesh, load_mesh
 
     t_start = time.perf_counter()
@@ -470,14 +527,7 @@ def active_reconstruction(
 
     # 2. Its stable poses, and the one most different from the current pose.
     t = time.perf_counter()
-    with warnings.catch_warnings(record=True) as caught:
-        # The incomplete model is open (the table hid its bottom): load_mesh says so and fills
-        # it with voxels. Expected; recorded rather than re-issued.
-        warnings.simplefilter("always")
-        for_imagination, n_specks = _without_specks(initial.mesh)
-        stable = imagine_stable_poses(for_imagination, seed=seed, **options)
-    load_warnings = [str(w.message) for w in caught]
-    index, d_pcp = next_best_pose(stable, np.eye(3))
+    stable, index, d_pcp, load_warnings, n_specks = next_view_pose(initial, seed=seed, **options)
     timings["stable_poses"] = time.perf_counter() - t
 
     # 3. Turn the object into that coset (release it in the chosen orientation), scan again.
@@ -498,29 +548,9 @@ def active_reconstruction(
         guess, source = _commanded_motion(initial.points, stable[index]), "commanded"
     timings["tags"] = time.perf_counter() - t
 
-    # 5. ICP refinement.
-    # Both first estimates are within a few millimetres and a degree or so (measured: 1-4 mm),
-    # so the coarsest default level (3 cm voxels for a chair) is skipped: there, surfaces seen
-    # in one scan only pair with others a voxel or two away. The reconstructions' outward vertex
-    # normals keep the underside of a seat (seen in one scan) from pairing with its top (seen in
-    # the other).
-    voxels = default_voxel_sizes(second.points)[1:]
-    registration = timed("registration", register, initial.points, second.points, guess,
-                         source_normals=initial.mesh.vertex_normals, target_normals=second.mesh.vertex_normals,
-                         voxel_sizes=voxels)
+    # 5-6. ICP refinement, then fusion of both scans.
+    registration, complete = complete_model(initial, second, frames1, frames2, guess, seed=seed, timings=timings)
     T = np.array(registration.transform)
-
-    # 6. Fuse every depth image in world frame 2, then express the model in world frame 1.
-    fused = timed("fusion", fuse_scans, [frames1, frames2], [T, np.eye(4)], reference=1, seed=seed)
-    T_first_from_second = _inverse(T)
-    model, n_specks_complete = _without_specks(fused.mesh)
-    model.apply_transform(T_first_from_second)
-    complete = Reconstruction(
-        mesh=model, points=model.vertices.copy(), table_plane=initial.table_plane,
-        timings=fused.timings, params={**fused.params, "frame": "world frame of the first scan",
-                                       "table_planes": [_transform_plane(np.asarray(p), T_first_from_second).tolist()
-                                                        for p in fused.params["table_planes"]],
-                                       "speck_faces_dropped": n_specks_complete})
     T_true = scene2.T_world_object @ _inverse(scene1.T_world_object)
     timings["total"] = time.perf_counter() - t_start
     return ActiveReconstruction(

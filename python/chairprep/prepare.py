@@ -1,0 +1,648 @@
+"""The whole task: an unseen object on the table ends as a chair with a bear on it, or "not a chair".
+
+:func:`prepare` runs the paper's loop on robots behind :mod:`chairprep.robots.interfaces` (the
+simulated digital twin by default):
+
+1. **scan** -- the arm moves the wrist camera through the reachable scan viewpoints;
+2. **reconstruct** -- TSDF fusion: the incomplete model;
+3. **imagine stable poses** of the incomplete model and pick the one that shows the hidden part
+   best (largest ``d_pcp``);
+4. **turn** -- the arm grasps a handle (seen by the tag tracker) and puts the object down in that
+   pose (through intermediate stable poses if one move cannot);
+5. **rescan**, **register** (tags, then ICP) and **fuse**: the complete model;
+6. **imagine** sitting on the complete model: chair or not, functional pose, sitting poses;
+7. (chair) **accessibility** -- the best sitting pose NAO can reach with the bear, and a
+   functional pose ``h·g_f`` (turned and shifted on the table) where NAO's walk also plans;
+8. **reorient** -- the arm puts the chair into that pose;
+9. **walk** and **seat** -- NAO walks to its stance and lets go of the bear at the sitting pose;
+10. **judge** (twin) -- physics decides whether the bear stays seated, supported by the back.
+
+Every stage's result, timing and success flag goes into the :class:`PrepareReport`. A stage
+that cannot succeed ends the run with a specific outcome, never a traceback.
+
+Frames: the *model frame* is the world frame of the first scan (the incomplete and complete
+models are meshes in it); ``T_world_model`` is the robot's estimate of the object's pose. World
+z up, table top z = 0, metres, radians.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import numpy as np
+import trimesh
+
+from .errors import ChairprepError, InputError, PlanningError, RobotError
+from .robots.workcell import DEFAULT_WORKCELL, Workcell
+
+__all__ = ["PrepareReport", "Stage", "prepare", "arm_viewpoints", "OUTCOMES"]
+
+#: Possible ``PrepareReport.outcome`` values.
+OUTCOMES = {
+    "seated": "the object is a chair; it was prepared and the bear sits on it",
+    "not_a_chair": "imagination found no way to sit on the object",
+    "not_seated": "the chair was prepared, but the bear did not stay seated",
+    "not_accessible": "no sitting pose NAO can reach, in any pose the arm can put the chair in",
+    "not_reoriented": "the arm could not put the chair into the accessible pose",
+    "failed": "a stage could not run (see the message)",
+}
+
+# Scan viewpoints the arm tries: rings around the object at these distances from its centre and
+# elevations; each view also in four rolls about its optical axis (any roll sees the same).
+_VIEW_RADII = (0.55, 0.45)
+_VIEW_ELEVATIONS = np.radians([30.0, 50.0, 70.0])
+_VIEW_AZIMUTHS = 12
+_MIN_VIEWS = 6
+_MAX_VIEWS = 10
+# The overview pose: the camera this far (m) from a point 0.2 m above the object's home, on
+# the arm's side, this high (rad) -- reachable and seeing the whole home area from above.
+_OVERVIEW_RADIUS = 0.65
+_OVERVIEW_ELEVATION = math.radians(70.0)
+_TABLE_CLEARANCE = 0.015  # m: overview points below this are the table
+_HOME_RADIUS = 0.45  # m around the object's home where the object is looked for
+_BOX_MARGIN = 0.03  # m grown around the object's box seen in the overview (its unseen far side)
+_MAX_EXTENT = 0.75  # m: larger objects are beyond the arm (and not child-size)
+# Accessibility: planar rotations (steps) and shifts (m) of the functional pose that are tried.
+_ACCESS_YAWS = 12
+_ACCESS_SHIFTS = ((0.0, 0.0), (0.06, 0.0), (-0.06, 0.0), (0.0, 0.06), (0.0, -0.06))
+
+
+@dataclass
+class Stage:
+    """One stage of the run: its name, whether it succeeded, wall time (s) and details."""
+
+    name: str
+    ok: bool
+    seconds: float
+    details: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "ok": self.ok, "seconds": round(self.seconds, 3), "details": _jsonable(self.details)}
+
+
+@dataclass
+class PrepareReport:
+    """The result of :func:`prepare`.
+
+    Attributes
+    ----------
+    outcome : str
+        One of :data:`OUTCOMES`.
+    message : str
+        What happened, in a sentence.
+    is_chair : bool or None
+        The verdict of imagination (None if it did not run).
+    prepared : bool
+        The chair stands in a functional and accessible pose.
+    seated : bool or None
+        The bear stayed seated (twin: physics and the annotators' rules; None on real robots,
+        where a person judges).
+    stages : list of Stage
+    T_world_model_final : (4, 4) or None
+        The robot's estimate of the final object pose (model frame to world).
+    truth : dict
+        Twin only: the true poses and errors, for evaluation (nothing in the loop reads it).
+    timings : dict
+        Seconds per stage and ``total``.
+    artifacts : dict
+        The run's objects for figures and recordings (not in the JSON): ``frames_1``,
+        ``frames_2`` (DepthFrame tuples), ``incomplete_model``, ``complete_model`` (trimesh, model
+        frame), ``imagination``, ``access`` (the accessible pose, seating and walk plans),
+        ``twin`` (the SimulatedTwin, with its event log).
+    """
+
+    outcome: str
+    message: str
+    is_chair: bool | None = None
+    prepared: bool = False
+    seated: bool | None = None
+    stages: list = field(default_factory=list)
+    T_world_model_final: np.ndarray | None = None
+    truth: dict = field(default_factory=dict)
+    timings: dict = field(default_factory=dict)
+    artifacts: dict = field(default_factory=dict, repr=False)
+
+    def stage(self, name: str) -> Stage | None:
+        return next((s for s in self.stages if s.name == name), None)
+
+    def to_dict(self) -> dict:
+        return {
+            "outcome": self.outcome,
+            "message": self.message,
+            "is_chair": self.is_chair,
+            "prepared": self.prepared,
+            "seated": self.seated,
+            "convention": "metres, radians, world z up, table top z = 0; poses are 4x4 model-frame-to-world "
+                          "(model frame = world frame of the first scan)",
+            "T_world_model_final": None if self.T_world_model_final is None else np.asarray(self.T_world_model_final).tolist(),
+            "stages": [s.to_dict() for s in self.stages],
+            "truth": _jsonable(self.truth),
+            "timings": {k: round(v, 3) for k, v in self.timings.items()},
+        }
+
+    def to_json(self, **kw) -> str:
+        return json.dumps(self.to_dict(), **kw)
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, (np.floating, np.integer, np.bool_)):
+        return x.item()
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+class _Stop(Exception):
+    """Ends the run with an outcome (not an error of the program)."""
+
+    def __init__(self, outcome: str, message: str):
+        super().__init__(message)
+        self.outcome, self.message = outcome, message
+
+
+# --------------------------------------------------------------------------------------------
+# Scanning with the arm
+# --------------------------------------------------------------------------------------------
+
+
+def _box_mesh(center, half) -> trimesh.Trimesh:
+    return trimesh.creation.box(extents=2 * np.asarray(half), transform=trimesh.transformations.translation_matrix(center))
+
+
+def _overview(d: dict, robots, panda, scene, workcell: Workcell, seed: int):
+    """One depth image from high above the arm's side of the object's home: the object's
+    bounding box (grown by a margin, down to the table) for the scan to keep clear of."""
+    from .perception.camera import look_at
+    from .robots import franka
+
+    home = np.array([workcell.object_home[0], workcell.object_home[1], 0.2])
+    eye = home + _OVERVIEW_RADIUS * np.array([-math.cos(_OVERVIEW_ELEVATION), 0.0, math.sin(_OVERVIEW_ELEVATION)])
+    T = look_at(eye, home)
+    q = panda.ik_camera(T, franka.HOME, seed=seed)
+    if q is None or not scene.is_valid(q):
+        raise _Stop("failed", "the arm cannot reach its overview pose above the object's place")
+    robots.arm.follow(franka.plan(scene, robots.arm.joint_positions(), q, seed=seed).interpolate())
+    frame = robots.camera.capture()
+    points = np.asarray(frame.points_world())
+    # Above the table and near the object's home: grazing views of the far table edge are noisy
+    # by more than the table clearance. Percentiles drop the last specks of noise.
+    near = np.linalg.norm(points[:, :2] - np.asarray(workcell.object_home), axis=1) < _HOME_RADIUS
+    points = points[(points[:, 2] > _TABLE_CLEARANCE) & near]
+    d["points"] = len(points)
+    if len(points) < 50:
+        raise _Stop("failed", "the camera sees nothing on the table: there is no object to prepare")
+    low, high = np.percentile(points, 0.2, axis=0), np.percentile(points, 99.8, axis=0)
+    low[2] = 0.0
+    d["object_box"] = [low.tolist(), high.tolist()]
+    extent = float(np.max(high - low))
+    if extent > _MAX_EXTENT:
+        raise _Stop("failed", f"the object is too big for the arm: it is {extent:.2f} m across, the workcell "
+                              f"handles objects up to {_MAX_EXTENT:.2f} m (child-size furniture)")
+    return frame, _box_mesh((low + high) / 2, (high - low) / 2 + _BOX_MARGIN)
+
+
+def arm_viewpoints(panda, scene, center: Sequence[float], *, seed: int = 0, max_views: int = _MAX_VIEWS):
+    """Scan viewpoints around ``center`` that the arm reaches without collision.
+
+    Candidates are rings at 0.55 m and 0.45 m from the centre, at 30, 50 and 70 degrees
+    elevation, 12 azimuths each, every view in four rolls about its optical axis; a view is kept
+    when :meth:`Panda.ik_camera` solves it and the configuration is valid in ``scene``. At most
+    one view per ring position is kept (the first radius and roll that works), then at most
+    ``max_views`` views spread over azimuth and elevation.
+
+    Returns
+    -------
+    list of (T_world_camera (4, 4), q (7,))
+        In scanning order (by elevation, then azimuth), so consecutive views are close.
+    """
+    from .perception.camera import scan_viewpoints
+    from .robots import franka
+
+    found = []
+    for el in _VIEW_ELEVATIONS:
+        for k in range(_VIEW_AZIMUTHS):
+            az = 2 * math.pi * k / _VIEW_AZIMUTHS
+            for r in _VIEW_RADII:
+                T = scan_viewpoints(center, r, [el], [1], azimuth_offset=0.0)[0]
+                # scan_viewpoints puts ring k's first camera at azimuth 0; turn it to az.
+                Rz = np.eye(4)
+                Rz[:2, :2] = [[math.cos(az), -math.sin(az)], [math.sin(az), math.cos(az)]]
+                c = np.eye(4)
+                c[:3, 3] = center
+                T = c @ Rz @ np.linalg.inv(c) @ T
+                q = None
+                # Out of reach for the wrist whatever the roll: skip the IK (most candidates on
+                # the far side are; a failing IK costs all its restarts).
+                wrist = T[:3, 3] - np.asarray(panda.base)[:3, 3] - [0.0, 0.0, 0.333]
+                if np.linalg.norm(wrist) > franka.REACH - 0.05:
+                    continue
+                for roll in (0.0, math.pi / 2, -math.pi / 2, math.pi):
+                    Rr = np.eye(4)
+                    Rr[:2, :2] = [[math.cos(roll), -math.sin(roll)], [math.sin(roll), math.cos(roll)]]
+                    T_view = T @ Rr
+                    q = panda.ik_camera(T_view, franka.HOME, seed=seed, restarts=4)
+                    if q is not None and scene.is_valid(q):
+                        found.append((float(el), az, T_view, q))
+                        break
+                    q = None
+                if q is not None:
+                    break
+    if len(found) > max_views:
+        idx = np.round(np.linspace(0, len(found) - 1, max_views)).astype(int)
+        found = [found[i] for i in idx]
+    return [(T, q) for _, _, T, q in found]
+
+
+def _scan(robots, panda, scene, center, seed: int, details: dict) -> list:
+    from .robots import franka
+
+    views = arm_viewpoints(panda, scene, center, seed=seed)
+    details["views"] = len(views)
+    if len(views) < _MIN_VIEWS:
+        raise _Stop("failed", f"the arm reaches only {len(views)} scan viewpoints around the object "
+                              f"(at least {_MIN_VIEWS} are needed): it is too far from the arm")
+    frames, plan_time = [], 0.0
+    for T_view, q_view in views:
+        t = time.perf_counter()
+        path = franka.plan(scene, robots.arm.joint_positions(), q_view, seed=seed)
+        plan_time += time.perf_counter() - t
+        robots.arm.follow(path.interpolate())
+        frames.append(robots.camera.capture())
+    t = time.perf_counter()
+    home = franka.plan(scene, robots.arm.joint_positions(), franka.HOME, seed=seed)
+    plan_time += time.perf_counter() - t
+    robots.arm.follow(home.interpolate())
+    details["planning_seconds"] = plan_time
+    return frames
+
+
+# --------------------------------------------------------------------------------------------
+# The loop
+# --------------------------------------------------------------------------------------------
+
+
+def prepare(
+    mesh: Any = None,
+    *,
+    handles: Sequence[Any] = (),
+    rotation: Any = None,
+    seed: int = 0,
+    workcell: Workcell = DEFAULT_WORKCELL,
+    robots: Any = None,
+    bear: Any = None,
+    imagine_kwargs: dict | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> PrepareReport:
+    """Prepare an unseen object for the bear: scan, imagine, reorient, walk, seat, judge.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh, chairprep.Mesh, path or (vertices, faces), optional
+        The true object for the simulated twin (metres, file frame; not modified). The loop never
+        reads it: only the twin does. Leave it out when ``robots`` are real.
+    handles : sequence of Handle
+        The object's tagged handles, poses in the mesh file frame (twin only; real handles are
+        where they are).
+    rotation : (3, 3) array_like, optional
+        Twin only: orientation (file frame to world) in which the object is first put on the
+        table; physics decides where it rests. Identity by default.
+    seed : int
+        Seed of the twin and of every planner and imagination.
+    workcell : Workcell
+        Where the table, the arm and NAO are.
+    robots : object with ``arm``, ``camera``, ``tracker``, ``humanoid``, optional
+        Real robots (:mod:`chairprep.robots.adapters`); by default a
+        :class:`~chairprep.robots.twin.SimulatedTwin` of ``mesh``.
+    bear : TeddyBear, optional
+        The bear NAO carries (its size matters to the seating plan); the twin's by default.
+    imagine_kwargs : dict, optional
+        Options of :func:`chairprep.imagine` on the complete model.
+    progress : callable(str), optional
+        Called with each stage's name as it starts.
+
+    Returns
+    -------
+    PrepareReport
+
+    Raises
+    ------
+    InputError
+        Bad arguments (a mesh that cannot be loaded, a bad rotation, both or neither of ``mesh``
+        and ``robots``). Everything after the start ends in the report's outcome instead.
+    """
+    from .robots.twin import SimulatedTwin
+
+    if (mesh is None) == (robots is None):
+        raise InputError("give the object's mesh (to run on the simulated twin) or real robots, not both")
+    if not isinstance(workcell, Workcell):
+        raise InputError(f"workcell must be a Workcell, got {type(workcell).__name__}")
+    if imagine_kwargs is not None and not isinstance(imagine_kwargs, dict):
+        raise InputError("imagine_kwargs must be a dict of chairprep.imagine options")
+    if robots is None:
+        # What the user gave is checked before anything runs: these raise, the stages report.
+        from .mesh import Mesh, load_mesh
+        from .poses import as_rotation
+
+        if rotation is not None:
+            rotation = as_rotation(rotation, "rotation")
+        if not isinstance(mesh, Mesh):
+            mesh = load_mesh(mesh)
+    else:
+        for name in ("arm", "camera", "tracker", "humanoid"):
+            if not hasattr(robots, name):
+                raise InputError(f"robots must have an {name!r} (see chairprep.robots.interfaces)")
+    t_start = time.perf_counter()
+    twin = None
+    stages: list[Stage] = []
+    report = PrepareReport(outcome="failed", message="", stages=stages)
+    current = {"stage": None}
+
+    def run(name: str, fn, *args, **kwargs):
+        if progress is not None:
+            progress(name)
+        current["stage"] = name
+        details: dict = {}
+        t = time.perf_counter()
+        try:
+            out = fn(details, *args, **kwargs)
+        except _Stop:
+            stages.append(Stage(name, False, time.perf_counter() - t, details))
+            raise
+        except (ChairprepError, ValueError, RuntimeError) as exc:
+            stages.append(Stage(name, False, time.perf_counter() - t, {**details, "error": str(exc)}))
+            raise _Stop("failed", f"{name}: {exc}") from exc
+        stages.append(Stage(name, True, time.perf_counter() - t, details))
+        return out
+
+    try:
+        if robots is None:
+            def place(d):
+                tw = SimulatedTwin(mesh, handles=handles, rotation=rotation, workcell=workcell, seed=seed,
+                                   bear=bear)
+                d["T_world_object_true"] = tw.T_world_object.copy()
+                d["object_mass"] = tw.object_mass
+                return tw
+            twin = run("place", place)
+            robots = twin.robots()
+            bear = twin.bear
+        elif bear is None:
+            from .robots.bear import TeddyBear
+
+            bear = TeddyBear()
+        report.artifacts["twin"] = twin
+        _loop(run, robots, workcell, bear, seed, imagine_kwargs or {}, report, twin)
+    except _Stop as stop:
+        report.outcome, report.message = stop.outcome, stop.message
+    report.timings = {s.name: s.seconds for s in stages}
+    report.timings["total"] = time.perf_counter() - t_start
+    if twin is not None:
+        report.truth.setdefault("T_world_object_final", twin.T_world_object.copy())
+    return report
+
+
+def _loop(run, robots, workcell: Workcell, bear, seed: int, imagine_kwargs: dict, report: PrepareReport, twin) -> None:
+    from . import sitting
+    from .perception.active import complete_model, next_view_pose, tag_transform
+    from .perception.reconstruction import reconstruct
+    from .robots import franka, manipulation
+
+    panda = franka.Panda(workcell.arm_base)
+    free_scene = franka.CollisionScene(panda, table_size=tuple(workcell.table_size))
+
+    # 0. A first look from above: where the object is and how big, so the scan can keep clear of it.
+    overview, box = run("overview", lambda d: _overview(d, robots, panda, free_scene, workcell, seed))
+    scan_scene = franka.CollisionScene(panda, table_size=tuple(workcell.table_size), obstacles=[box])
+    center = tuple(np.asarray(box.bounds).mean(axis=0))
+
+    # 1-2. Scan and reconstruct the object as it lies: the incomplete model (model frame = world 1).
+    frames1 = [overview] + run("scan_1", lambda d: _scan(robots, panda, scan_scene, center, seed, d))
+    initial = run("reconstruct_1", lambda d: _reconstruct(d, reconstruct, frames1, seed))
+    detections1 = robots.tracker.detect(frames1)
+    report.artifacts.update(frames_1=tuple(frames1), incomplete_model=initial.mesh)
+
+    # 3. Which pose shows what the table hid.
+    def stable_stage(d):
+        stable, index, d_pcp, warns, _ = next_view_pose(initial, seed=seed)
+        d.update(n_stable_poses=len(stable), next_pose=index, d_pcp=d_pcp)
+        return stable, index
+    stable1, index1 = run("imagine_stable_poses", stable_stage)
+
+    # 4. Turn it there with the arm.
+    handles1 = manipulation.handles_from_tags([detections1], [np.eye(4)])
+    model1 = initial.mesh
+
+    def turn(d):
+        d["handles_seen"] = sorted(handles1)
+        grasps = manipulation.handle_grasps(handles1)
+        R_s = np.asarray(stable1[index1].rotation)
+        targets = [manipulation.resting_pose(model1.vertices, R_s, workcell.object_home, 2 * math.pi * k / 8)
+                   for k in range(8)]
+        moves = manipulation.plan_regrasp(panda, model1, np.eye(4), targets,
+                                          [p.rotation for p in stable1], grasps, workcell=workcell, seed=seed)
+        d["moves"] = len(moves)
+        for m in moves:
+            info = manipulation.execute_pick_place(robots.arm, panda, model1, m, workcell=workcell, seed=seed)
+            d.setdefault("grasped_handles", []).append(info["handle"])
+        return moves[-1].T_to if moves else np.eye(4)
+    try:
+        T_commanded = run("turn", turn)
+        turned = True
+    except _Stop as stop:
+        # Without a turn there is no second view: imagination goes on with the incomplete model,
+        # as the paper's "Incomplete Object Model + Imagination" baseline does.
+        if _is_robot_failure(stop):
+            raise
+        report.stages[-1].details["fallback"] = "imagination on the incomplete model"
+        T_commanded, turned = None, False
+
+    # 5. Rescan, register, fuse: the complete model.
+    if turned:
+        moved = model1.copy()
+        moved.apply_transform(T_commanded)
+        scene2 = franka.CollisionScene(panda, table_size=tuple(workcell.table_size), obstacles=[moved],
+                                       margin=0.03)
+        center2 = tuple(np.asarray(moved.bounds).mean(axis=0))
+        frames2 = run("scan_2", lambda d: _scan(robots, panda, scene2, center2, seed, d))
+        second = run("reconstruct_2", lambda d: _reconstruct(d, reconstruct, frames2, seed))
+
+        def fuse(d):
+            detections2 = robots.tracker.detect(frames2)
+            guess = tag_transform(detections1, detections2)
+            d["guess"] = "tags" if guess is not None else "commanded"
+            if guess is None:
+                guess = T_commanded
+            registration, complete = complete_model(initial, second, frames1, frames2, guess, seed=seed)
+            T = np.asarray(registration.transform)
+            d["fitness"] = float(registration.fitness)
+            handles = manipulation.handles_from_tags([detections1, detections2], [np.eye(4), np.linalg.inv(T)])
+            d["handles_seen"] = sorted(handles)
+            return complete.mesh, T, handles
+        model, T_world_model, handles = run("register_and_fuse", fuse)
+        report.artifacts.update(frames_2=tuple(frames2), complete_model=model)
+        if twin is not None:
+            report.truth["T_world_model_error"] = _pose_error(T_world_model, twin.T_world_object @ np.linalg.inv(
+                twin.initial_scene.T_world_object))
+    else:
+        model, T_world_model, handles = model1, np.eye(4), handles1
+
+    # 6. Imagine sitting on the model.
+    def imagine_stage(d):
+        result = sitting.imagine(model, seed=seed, **imagine_kwargs)
+        d.update(is_chair=result.is_chair, functional_index=result.functional_index,
+                 n_sitting_poses=len(result.sitting_poses),
+                 correct_sittings=result.correct_sittings.tolist(), timings=result.timings)
+        return result
+    imagination = run("imagine", imagine_stage)
+    report.artifacts["imagination"] = imagination
+    report.is_chair = bool(imagination.is_chair)
+    if not imagination.is_chair:
+        raise _Stop("not_a_chair", "this is not a chair: imagination found no stable pose a person can sit on")
+
+    # 7. Accessibility: a sitting pose NAO reaches, in a functional pose the arm can make.
+    def access(d):
+        return _accessible_pose(d, imagination, model, T_world_model, handles, panda, workcell, bear,
+                                robots.humanoid.se2(), seed)
+    plan = run("accessibility", access)
+    report.artifacts["access"] = plan
+
+    # 8. Reorient the chair into it.
+    def reorient(d):
+        d["moves"] = len(plan["moves"])
+        for m in plan["moves"]:
+            info = manipulation.execute_pick_place(robots.arm, panda, model, m, workcell=workcell, seed=seed)
+            d.setdefault("grasped_handles", []).append(info["handle"])
+            d.setdefault("descents", []).append(info["descent"])
+    try:
+        run("reorient", reorient)
+    except _Stop as stop:
+        raise _Stop("not_reoriented", stop.message) from None
+    report.prepared = True
+    report.T_world_model_final = plan["T_world_model"]
+    if twin is not None:
+        report.truth["final_pose_error"] = _pose_error(
+            plan["T_world_model"], twin.T_world_object @ np.linalg.inv(twin.initial_scene.T_world_object))
+
+    # 9. Walk and seat.
+    walk = plan["walk"]
+    run("walk", lambda d: robots.humanoid.walk(np.asarray(walk.poses), final_step_start=walk.final_step_start))
+    seating = plan["seating"]
+    run("seat", lambda d: robots.humanoid.place_bear(seating.trajectory, seating.joint_names, seating.T_world_bear))
+
+    # 10. Judge (the twin's annotators).
+    if twin is None:
+        report.outcome, report.message = "seated", "the bear was placed; judge its seating on the real robot"
+        report.seated = None
+        return
+
+    def judge(d):
+        verdict = twin.judge_bear(plan["sitting_yaw"])
+        d.update(seated=verdict.seated, reasons=list(verdict.reasons), metrics=verdict.metrics)
+        return verdict
+    verdict = run("judge", judge)
+    report.seated = bool(verdict.seated)
+    if verdict.seated:
+        report.outcome, report.message = "seated", "the chair was prepared and the bear sits on it"
+    else:
+        report.outcome = "not_seated"
+        report.message = "the chair was prepared, but the bear did not stay seated: " + "; ".join(verdict.reasons)
+
+
+def _is_robot_failure(stop: _Stop) -> bool:
+    """Whether a failed turn was the robot failing (stop everything) rather than having no plan."""
+    return isinstance(stop.__cause__, RobotError)
+
+
+def _reconstruct(d: dict, reconstruct, frames, seed: int):
+    rec = reconstruct(frames, seed=seed)
+    d.update(vertices=len(rec.mesh.vertices), faces=len(rec.mesh.faces))
+    return rec
+
+
+def _pose_error(T_est: np.ndarray, T_true: np.ndarray) -> dict:
+    R = np.asarray(T_est)[:3, :3] @ np.asarray(T_true)[:3, :3].T
+    angle = math.acos(max(-1.0, min(1.0, (np.trace(R) - 1) / 2)))
+    return {"translation": float(np.linalg.norm(np.asarray(T_est)[:3, 3] - np.asarray(T_true)[:3, 3])),
+            "rotation": angle}
+
+
+def _rz(angle: float) -> np.ndarray:
+    T = np.eye(4)
+    T[:2, :2] = [[math.cos(angle), -math.sin(angle)], [math.sin(angle), math.cos(angle)]]
+    return T
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def _accessible_pose(d: dict, imagination, model: trimesh.Trimesh, T_world_model: np.ndarray, handles: dict,
+                     panda, workcell: Workcell, bear, nao_start: np.ndarray, seed: int) -> dict:
+    """The paper's accessibility search (Sec. V): sitting poses best first; for each, planar
+    turns and shifts ``h`` of the functional pose, those facing NAO's side first; the first
+    where NAO's seating motion plans, its walk plans and the arm can put the chair there."""
+    from .robots import manipulation, nao
+    from .robots.bear import bear_release_pose
+
+    f = imagination.functional_pose
+    T_f = np.eye(4)
+    T_f[:3, :3], T_f[:3, 3] = np.asarray(f.rotation), np.asarray(f.position)
+    grasps = manipulation.handle_grasps(handles)
+    if not grasps:
+        raise _Stop("not_reoriented", "no handle of the chair was seen: the arm has nothing to grasp")
+    stable_rotations = [p.rotation for p in imagination.stable_poses]
+    toward_nao = math.atan2(nao_start[1] - workcell.object_home[1], nao_start[0] - workcell.object_home[0])
+    tried, reasons = 0, {}
+    for rank, sp in enumerate(imagination.sitting_poses):
+        yaws = [2 * math.pi * k / _ACCESS_YAWS for k in range(_ACCESS_YAWS)]
+        # The sitting direction after turning by psi is sp.yaw + psi; facing NAO's side first.
+        yaws.sort(key=lambda psi: abs(_wrap(sp.yaw + psi - toward_nao)))
+        for psi in yaws:
+            for shift in _ACCESS_SHIFTS:
+                xy = (workcell.object_home[0] + shift[0], workcell.object_home[1] + shift[1])
+                T_final = manipulation.resting_pose(model.vertices, T_f[:3, :3], xy, psi)
+                H = T_final @ np.linalg.inv(T_f)  # the planar motion h
+                p_sit = H[:3, :3] @ np.asarray(sp.position) + H[:3, 3]
+                yaw_sit = _wrap(sp.yaw + psi)
+                chair = model.copy()
+                chair.apply_transform(T_final)
+                tried += 1
+                try:
+                    T_bear = bear_release_pose(chair, p_sit, yaw_sit, bear)
+                except InputError as exc:
+                    reasons[str(exc)] = reasons.get(str(exc), 0) + 1
+                    continue
+                seating = nao.plan_seating(T_bear[:3, 3], yaw_sit, chair, bear.size,
+                                           obstacles=[workcell.arm_footprint()], bounds=workcell.walk_bounds, seed=seed)
+                if not seating.feasible:
+                    reasons[seating.reason] = reasons.get(seating.reason, 0) + 1
+                    continue
+                try:
+                    walk = nao.plan_approach(nao_start, seating.stance, nao.footprint_polygon(chair),
+                                             [workcell.arm_footprint()], workcell.walk_bounds, seed=seed)
+                except PlanningError as exc:
+                    reasons[f"walk: {exc}"] = reasons.get(f"walk: {exc}", 0) + 1
+                    continue
+                try:
+                    moves = manipulation.plan_regrasp(panda, model, T_world_model, [T_final], stable_rotations,
+                                                      grasps, workcell=workcell, seed=seed)
+                except PlanningError as exc:
+                    reasons[f"arm: {exc}"] = reasons.get(f"arm: {exc}", 0) + 1
+                    continue
+                d.update(sitting_rank=rank, yaw=psi, shift=list(shift), tried=tried, moves=len(moves),
+                         stance=np.asarray(seating.stance).tolist(), walk_length=float(walk.length),
+                         sitting_position=p_sit.tolist(), sitting_yaw=yaw_sit)
+                return {"T_world_model": T_final, "seating": seating, "walk": walk, "moves": moves,
+                        "sitting_position": p_sit, "sitting_yaw": yaw_sit}
+    d.update(tried=tried, reasons=reasons)
+    top = max(reasons, key=reasons.get) if reasons else "no sitting pose"
+    raise _Stop("not_accessible", f"no functional pose is accessible: tried {tried} poses; most often: {top}")

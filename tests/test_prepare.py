@@ -1,0 +1,127 @@
+"""The whole loop on the twin: demo, not-a-chair, accessibility, bad input, report, figure, recording."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+import trimesh
+
+from chairprep import imagine
+from chairprep.errors import InputError
+from chairprep.objects.generate import generate
+from chairprep.prepare import OUTCOMES, PrepareReport, _accessible_pose, prepare
+from chairprep.robots import franka, manipulation as M, nao
+from chairprep.robots.bear import TeddyBear, bear_release_pose
+from chairprep.robots.workcell import DEFAULT_WORKCELL as WC
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory):
+    """``chairprep demo`` as a user runs it, with every output."""
+    from chairprep.cli import main
+
+    out = tmp_path_factory.mktemp("demo")
+    args = ["demo", "--quiet", "--json", str(out / "run.json"), "--figure", str(out / "run.png")]
+    try:
+        import rerun  # noqa: F401
+
+        args += ["--record", str(out / "run.rrd")]
+    except ImportError:
+        pass
+    code = main(args)
+    return code, out
+
+
+def test_the_demo_ends_with_the_bear_seated(demo):
+    code, out = demo
+    report = json.loads((out / "run.json").read_text())
+    assert code == 0, report["message"]
+    assert report["outcome"] == "seated" and report["is_chair"] and report["prepared"] and report["seated"]
+    names = [s["name"] for s in report["stages"]]
+    for stage in ("overview", "scan_1", "reconstruct_1", "imagine_stable_poses", "turn", "scan_2",
+                  "register_and_fuse", "imagine", "accessibility", "reorient", "walk", "seat", "judge"):
+        assert stage in names
+    assert all(s["ok"] for s in report["stages"])
+    # The robot's belief of where the chair ended agrees with the truth within a centimetre and a few degrees.
+    err = report["truth"]["final_pose_error"]
+    assert err["translation"] < 0.01 and math.degrees(err["rotation"]) < 3.0
+    # The accessible pose faces NAO's side of the table (+x): a sitter there faces within 45 degrees of it.
+    access = next(s for s in report["stages"] if s["name"] == "accessibility")["details"]
+    assert abs(math.remainder(access["sitting_yaw"], 2 * math.pi)) < math.radians(45)
+    assert (out / "run.png").stat().st_size > 10_000
+
+
+def test_the_recording_holds_the_scans_models_and_motions(demo):
+    rerun = pytest.importorskip("rerun")
+    _, out = demo
+    from rerun.chunk import RrdReader
+
+    schema = str(RrdReader(str(out / "run.rrd")).store().schema())
+    for entity in ("/world/scan_1/view_0", "/world/models/complete", "/imagination/functional_pose",
+                   "/world/arm/tcp", "/world/nao", "/world/bear", "/log"):
+        assert entity in schema, entity
+    del rerun
+
+
+def test_a_storage_box_is_not_a_chair():
+    box = generate("box", 0)
+    report = prepare(box.mesh, seed=0)
+    assert report.outcome == "not_a_chair", report.message
+    assert report.is_chair is False and not report.prepared and report.seated is None
+    # It has no handles: the turn is skipped and imagination runs on the incomplete model.
+    turn = report.stage("turn")
+    assert turn is not None and not turn.ok and "incomplete" in turn.details["fallback"]
+
+
+def test_a_chair_facing_the_arm_is_not_accessible_until_turned():
+    chair = generate("four_leg_chair", 0)
+    mesh = chair.mesh
+    im = imagine(mesh, seed=0)
+    assert im.is_chair
+    sp = im.sitting_poses[0]
+    f = im.functional_pose
+    T_f = np.eye(4)
+    T_f[:3, :3], T_f[:3, 3] = f.rotation, f.position
+    bear = TeddyBear()
+    # Facing the arm: turn the functional pose so that a sitter faces -x.
+    psi = math.pi - sp.yaw
+    T_arm = M.resting_pose(mesh.vertices, T_f[:3, :3], WC.object_home, psi)
+    H = T_arm @ np.linalg.inv(T_f)
+    p = H[:3, :3] @ sp.position + H[:3, 3]
+    placed = mesh.copy()
+    placed.apply_transform(T_arm)
+    T_bear = bear_release_pose(placed, p, math.pi, bear)
+    seating = nao.plan_seating(T_bear[:3, 3], math.pi, placed, bear.size, obstacles=[WC.arm_footprint()],
+                               bounds=WC.walk_bounds)
+    assert not seating.feasible  # the arm stands where NAO would have to
+    # The accessibility search turns it to face NAO's side, and NAO's walk and the arm's move plan.
+    panda = franka.Panda(WC.arm_base)
+    handles = {h.tag_id: np.asarray(h.pose) for h in chair.handles}
+    details = {}
+    plan = _accessible_pose(details, im, mesh, T_arm, handles, panda, WC, bear, np.asarray(WC.nao_start), 0)
+    assert abs(math.remainder(plan["sitting_yaw"], 2 * math.pi)) < math.radians(45)
+    assert plan["seating"].feasible and len(plan["moves"]) >= 1
+    np.testing.assert_allclose(plan["moves"][0].T_from, T_arm, atol=1e-12)
+    np.testing.assert_allclose(plan["moves"][-1].T_to, plan["T_world_model"], atol=1e-12)
+
+
+def test_an_object_too_big_for_the_arm_ends_with_a_clear_result():
+    big = trimesh.creation.box(extents=(0.9, 0.5, 0.4))
+    big.apply_translation([0, 0, 0.2])
+    report = prepare(big, seed=0)
+    assert report.outcome == "failed" and "too big" in report.message
+    assert report.stage("overview") is not None and not report.stage("overview").ok
+
+
+def test_prepare_refuses_bad_arguments():
+    with pytest.raises(InputError):
+        prepare()
+    with pytest.raises(InputError):
+        prepare(generate("box", 0).mesh, robots=object())
+    with pytest.raises(InputError):
+        prepare(generate("box", 0).mesh, workcell="table")
+    with pytest.raises(InputError):
+        prepare(generate("box", 0).mesh, rotation=np.full((3, 3), np.nan))
+    assert set(OUTCOMES) >= {"seated", "not_a_chair", "not_seated", "not_accessible", "not_reoriented", "failed"}
+    assert isinstance(PrepareReport(outcome="failed", message="x").to_json(), str)
