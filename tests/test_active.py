@@ -106,43 +106,51 @@ def _true_tags(scene, handles):
     return {h.tag_id: scene.T_world_object @ tag_pose_in_object(h) for h in handles}
 
 
-def test_tag_pose_is_the_centre_of_the_bars_bottom_face():
+def test_tag_pose_is_the_centre_of_the_bars_outer_end_face():
     scene = _chair_scene(False)
+    centre = scene.object_bounds().mean(axis=0)
     for h in _chair().handles:
         T = scene.T_world_object @ tag_pose_in_object(h)
         np.testing.assert_allclose(T[:3, 3], scene.rotation @ h.tag_center + scene.position, atol=1e-12)
-        np.testing.assert_allclose(T[:3, 2], scene.rotation @ h.pose[:3, 2], atol=1e-12)
-        assert T[2, 2] < -0.999  # upright: the tag faces the table
+        np.testing.assert_allclose(T[:3, 2], scene.rotation @ h.pose[:3, 0], atol=1e-12)  # normal along the bar
+        np.testing.assert_allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-12)
+        # Upright, the tag faces sideways, away from the seat's centre.
+        assert abs(T[2, 2]) < 1e-3 and T[:2, 2] @ (T[:2, 3] - centre[:2]) > 0  # (physics settles it within 1e-5 rad)
 
 
 def test_a_tag_facing_the_camera_is_detected_within_the_noise():
-    scene = _chair_scene(True)  # upside down: the tags under the seat face up, tilted by the back
+    scene = _chair_scene(True)  # upside down, tilted by the back: the tags face out to the sides
     handles = _chair().handles
     truth = _true_tags(scene, handles)
     # Cameras 0.5 m out along each tag's normal, and 25 and 45 degrees off it on four sides,
-    # all looking at the tag.
-    views, targets = [], []
+    # all looking at the tag (those that would be under the table top left out).
+    views, targets, head_on = [], [], []
     for tag_id, T in truth.items():
         c, n = T[:3, 3], T[:3, 2]
-        u = np.cross(n, [0.0, 1.0, 0.0])
+        u = np.cross(n, [0.0, 0.0, 1.0]) if abs(n[2]) < 0.9 else np.cross(n, [0.0, 1.0, 0.0])
         u /= np.linalg.norm(u)
         v = np.cross(n, u)
         for tilt, azimuth in [(0.0, 0.0)] + [(t, a) for t in (25.0, 45.0) for a in (0.0, 90.0, 180.0, 270.0)]:
             t, a = math.radians(tilt), math.radians(azimuth)
             direction = math.cos(t) * n + math.sin(t) * (math.cos(a) * u + math.sin(a) * v)
-            views.append(look_at(c + 0.5 * direction, c))
+            eye = c + 0.5 * direction
+            if eye[2] < 0.05:
+                continue
+            if tilt == 0.0:
+                head_on.append(len(views))
+            views.append(look_at(eye, c))
             targets.append(tag_id)
     frames = scan(scene, views, intrinsics=SMALL)
     exact = detect_tags(scene, frames, handles, position_noise=0.0, angle_noise=0.0)
     assert {d.tag_id for d in exact} == set(truth)
     seen = {(d.frame_index, d.tag_id) for d in exact}
-    head_on = [i for i in range(len(views)) if i % 9 == 0]
+    assert len(head_on) >= 3  # a tag of the tilted chair faces the table: no head-on view of it
     assert all((i, targets[i]) in seen for i in head_on)  # every tag seen head-on
     for d in exact:
         np.testing.assert_allclose(d.T_world_tag, truth[d.tag_id], atol=1e-12)
     noisy = detect_tags(scene, frames, handles, seed=3)
     assert [(d.frame_index, d.tag_id) for d in noisy] == [(d.frame_index, d.tag_id) for d in exact]
-    assert len(noisy) >= 40 and all(isinstance(d, TagDetection) for d in noisy)
+    assert len(noisy) >= 20 and all(isinstance(d, TagDetection) for d in noisy)
     dp = np.array([np.linalg.norm(d.position - truth[d.tag_id][:3, 3]) for d in noisy])
     da = np.array([Rotation.from_matrix(d.T_world_tag[:3, :3] @ truth[d.tag_id][:3, :3].T).magnitude()
                    for d in noisy])
@@ -173,7 +181,7 @@ def test_a_tag_occluded_turned_away_or_out_of_view_is_not_detected():
     flipped = _chair_scene(True)
     tag = _true_tags(flipped, handles)[1]
     c, n = tag[:3, 3], tag[:3, 2]
-    side = np.cross(n, [1.0, 0.0, 0.0])
+    side = np.cross(n, [0.0, 0.0, 1.0])
     side /= np.linalg.norm(side)
     oblique = look_at(c + 0.5 * (n + side) / math.sqrt(2.0), c)
     away = look_at([0.55, -0.3, 0.4], [0.45, -0.35, 0.0])  # at a corner of the table
@@ -234,13 +242,15 @@ def test_icp_recovers_a_known_transform(with_normals):
     assert t_err < 0.005 and math.degrees(r_err) < 1.0, (t_err, math.degrees(r_err))
     assert result.fitness > 0.9 and result.inlier_rmse < 0.004
     assert not result.transform.flags.writeable
-    # From a far guess with only a fine level, ICP cannot get there: the levels matter.
-    try:
-        coarse_free = register(source, target, voxel_sizes=[0.004], **kwargs)
-    except InputError:  # no point pairs within reach at all
-        pass
-    else:
-        assert transform_error(coarse_free.transform, T, source)[0] > 0.005
+    # From this far guess with only a fine level, plain ICP cannot get there: the levels matter.
+    # (With normals, the fine level alone sometimes does: pairs facing away are rejected.)
+    if not with_normals:
+        try:
+            coarse_free = register(source, target, voxel_sizes=[0.004])
+        except InputError:  # no point pairs within reach at all
+            pass
+        else:
+            assert transform_error(coarse_free.transform, T, source)[0] > 0.005
 
 
 def test_register_refuses_bad_input():
@@ -301,9 +311,12 @@ def test_active_scan_turns_the_chair_upright_and_registers_the_scans():
     assert result.d_pcp == pytest.approx(perceptible_difference(np.eye(3), pose.rotation))
     assert result.scenes[1].rotation[2, 2] > 0.99  # the true chair settled upright
     np.testing.assert_allclose(result.drop_rotation, pose.rotation @ result.scenes[0].rotation, atol=1e-12)
-    # The tags face up in the first scan and the table in the second: the commanded pose is the guess.
-    assert len(result.detections[0]) > 0 and result.detections[1] == ()
-    assert result.tag_estimate is None and result.guess_source == "commanded"
+    # The tags on the bars' outer ends are seen in both scans, upside down and upright: they
+    # give the first estimate, within the detector's noise.
+    assert len(result.detections[0]) > 0 and len(result.detections[1]) > 0
+    assert result.tag_estimate is not None and result.guess_source == "tags"
+    t_tag, r_tag = result.tag_error()
+    assert t_tag < 0.005 and math.degrees(r_tag) < 2.0
     T_true = result.scenes[1].T_world_object @ _inverse(result.scenes[0].T_world_object)
     np.testing.assert_allclose(result.T_true, T_true, atol=1e-12)
     t_err, r_err = result.registration_error()

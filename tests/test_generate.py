@@ -267,7 +267,7 @@ def test_handles_fields_and_frames(kind, seed):
         assert 0.06 <= h.size[0] <= 0.08
         np.testing.assert_allclose(h.size[1:], 0.02)
         assert isinstance(h.tag_size, float) and 0.0 < h.tag_size <= min(h.size[:2])
-        np.testing.assert_allclose(h.tag_center, h.pose[:3, 3] + [0.0, 0.0, -h.size[2] / 2], atol=1e-12)
+        np.testing.assert_allclose(h.tag_center, h.pose[:3, 3] + h.size[0] / 2 * R[:, 0], atol=1e-12)
     with pytest.raises(AttributeError):
         obj.handles[0].tag_id = 7
 
@@ -380,15 +380,24 @@ def test_handles_hang_from_the_seat_and_touch_nothing_else(kind, seed):
 
 @pytest.mark.parametrize("kind", CHAIRS)
 @pytest.mark.parametrize("seed", SEEDS)
-def test_tags_are_seen_and_reached_from_below(kind, seed):
+def test_tags_face_outward_with_nothing_in_front_and_the_bars_are_reached_from_below(kind, seed):
     obj = generate(kind, seed)
+    a = 0.0
     for h in obj.handles:
-        # The centre and the corners of the tag, just below the bar.
         a = h.tag_size / 2
-        points = np.array([[0.0, 0.0], [-a, -a], [-a, a], [a, -a], [a, a]])
-        local = np.column_stack([points, np.full(5, h.size[2] / 2 + 1e-6)])
-        origins = local @ h.pose[:3, :3].T + h.pose[:3, 3]
+        square = np.array([[0.0, 0.0], [-a, -a], [-a, a], [a, -a], [a, a]])
+        # The tag (centre and corners, on the outer end face) sees out along the bar: nothing of
+        # the chair in front of it -- except in the block chair, whose bars hang in pockets
+        # (the block is solid under its seat: its tags are hidden from the side).
+        end = np.column_stack([np.full(5, h.size[0] / 2 + 1e-6), square])
+        origins = end @ h.pose[:3, :3].T + h.pose[:3, 3]
+        hits = obj.mesh.ray.intersects_any(origins, np.tile(h.pose[:3, 0], (5, 1)))
+        assert hits.all() if kind == "block_chair" else not hits.any(), obj.name
+        # The bar's bottom face, where the fingers come from, is free below.
+        bottom = np.column_stack([square, np.full(5, h.size[2] / 2 + 1e-6)])
+        origins = bottom @ h.pose[:3, :3].T + h.pose[:3, 3]
         assert not obj.mesh.ray.intersects_any(origins, np.tile([0.0, 0.0, -1.0], (5, 1))).any(), obj.name
+    assert 0.0 < a <= 0.01  # the tag fits on the 2 x 2 cm end face
 
 
 @pytest.mark.parametrize("kind", CHAIRS)

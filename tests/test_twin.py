@@ -45,18 +45,21 @@ def test_the_twin_puts_the_object_down_by_physics_at_its_home(chair):
 def test_the_camera_is_where_the_arm_holds_it(chair):
     twin = SimulatedTwin(chair.mesh, handles=chair.handles, seed=0)
     frame = twin.robots().camera.capture()
-    np.testing.assert_allclose(frame.T_world_camera, twin.panda.camera_pose(franka.HOME), atol=1e-12)
+    np.testing.assert_allclose(frame.T_world_camera, twin.panda.camera_pose(WC.arm_park), atol=1e-12)
 
 
 def test_the_gripper_holds_only_at_a_handle_and_collisions_stop_the_arm(chair):
     twin = SimulatedTwin(chair.mesh, handles=chair.handles, rotation=UPSIDE_DOWN, seed=0)
     arm = twin.robots().arm
-    assert arm.close_gripper(0.02) is False  # at the ready pose, nowhere near a handle
+    assert arm.close_gripper(0.02) is False  # at the parking pose, nowhere near a handle
     arm.open_gripper()
-    # Straight down from the ready pose into the table: stopped, and the arm did not move.
+    # Leaning forward from the parking pose until the hand is under the table top: stopped, and
+    # the arm did not move.
     q = arm.joint_positions()
     q_low = q.copy()
-    q_low[1] += 1.2
+    q_low[1] = 1.5
+    spheres = twin.panda.spheres(q_low)
+    assert np.min(spheres[:, 2] - spheres[:, 3]) < -0.05  # really below the table
     with pytest.raises(RobotError, match="collided"):
         arm.follow(np.linspace(q, q_low, 30))
     np.testing.assert_array_equal(arm.joint_positions(), q)
@@ -89,7 +92,7 @@ def test_pick_and_place_on_the_twin_turns_the_chair_upright(chair):
     placed = twin.scene.object_world()
     np.testing.assert_allclose(placed.bounds[:, :2].mean(axis=0), WC.object_home, atol=0.02)
     assert twin.held is None
-    np.testing.assert_allclose(twin.q, franka.HOME, atol=1e-9)  # back at the ready pose
+    np.testing.assert_allclose(twin.q, WC.arm_park, atol=1e-9)  # back at the parking pose
 
 
 def test_an_object_too_heavy_for_the_arm_trips_the_payload(chair):

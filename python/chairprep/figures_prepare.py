@@ -129,8 +129,8 @@ def prepare_figure(report, path) -> Path:
             ax.fill(poly[:, 0], poly[:, 1], color=brown, alpha=0.6, label="chair (final, true)")
         acc = a.get("access")
         if acc is not None:
-            path = np.asarray(acc["walk"].poses)
-            ax.plot(path[:, 0], path[:, 1], c=blue, lw=1.2, label="NAO walk")
+            walk = np.asarray(acc["walk"].poses)
+            ax.plot(walk[:, 0], walk[:, 1], c=blue, lw=1.2, label="NAO walk")
             s = np.asarray(acc["seating"].stance)
             ax.scatter(s[0], s[1], c=[blue], s=30)
             p = np.asarray(acc["sitting_position"])

@@ -30,6 +30,7 @@ from __future__ import annotations
 import json
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
@@ -64,11 +65,13 @@ _OVERVIEW_RADIUS = 0.65
 _OVERVIEW_ELEVATION = math.radians(70.0)
 _TABLE_CLEARANCE = 0.015  # m: overview points below this are the table
 _HOME_RADIUS = 0.45  # m around the object's home where the object is looked for
-_BOX_MARGIN = 0.03  # m grown around the object's box seen in the overview (its unseen far side)
+_BOX_MARGIN = 0.05  # m grown around the object's box seen in the overview (its unseen far side)
 _MAX_EXTENT = 0.75  # m: larger objects are beyond the arm (and not child-size)
 # Accessibility: planar rotations (steps) and shifts (m) of the functional pose that are tried.
 _ACCESS_YAWS = 12
-_ACCESS_SHIFTS = ((0.0, 0.0), (0.06, 0.0), (-0.06, 0.0), (0.0, 0.06), (0.0, -0.06))
+_ACCESS_SHIFTS = ((0.0, 0.0), (0.06, 0.0), (0.0, 0.06), (0.0, -0.06))
+_ACCESS_MAX_TURN = math.radians(90.0)  # sitting directions tried: within this of facing NAO's side
+_ACCESS_SITTING_POSES = 3  # the best-ranked sitting poses tried
 
 
 @dataclass
@@ -263,7 +266,7 @@ def arm_viewpoints(panda, scene, center: Sequence[float], *, seed: int = 0, max_
     return [(T, q) for _, _, T, q in found]
 
 
-def _scan(robots, panda, scene, center, seed: int, details: dict) -> list:
+def _scan(robots, panda, scene, center, seed: int, details: dict, workcell: Workcell) -> list:
     from .robots import franka
 
     views = arm_viewpoints(panda, scene, center, seed=seed)
@@ -279,7 +282,7 @@ def _scan(robots, panda, scene, center, seed: int, details: dict) -> list:
         robots.arm.follow(path.interpolate())
         frames.append(robots.camera.capture())
     t = time.perf_counter()
-    home = franka.plan(scene, robots.arm.joint_positions(), franka.HOME, seed=seed)
+    home = franka.plan(scene, robots.arm.joint_positions(), workcell.arm_park, seed=seed)
     plan_time += time.perf_counter() - t
     robots.arm.follow(home.interpolate())
     details["planning_seconds"] = plan_time
@@ -412,7 +415,7 @@ def prepare(
 
 def _loop(run, robots, workcell: Workcell, bear, seed: int, imagine_kwargs: dict, report: PrepareReport, twin) -> None:
     from . import sitting
-    from .perception.active import complete_model, next_view_pose, tag_transform
+    from .perception.active import _without_specks, complete_model, next_view_pose, tag_transform
     from .perception.reconstruction import reconstruct
     from .robots import franka, manipulation
 
@@ -425,7 +428,7 @@ def _loop(run, robots, workcell: Workcell, bear, seed: int, imagine_kwargs: dict
     center = tuple(np.asarray(box.bounds).mean(axis=0))
 
     # 1-2. Scan and reconstruct the object as it lies: the incomplete model (model frame = world 1).
-    frames1 = [overview] + run("scan_1", lambda d: _scan(robots, panda, scan_scene, center, seed, d))
+    frames1 = [overview] + run("scan_1", lambda d: _scan(robots, panda, scan_scene, center, seed, d, workcell))
     initial = run("reconstruct_1", lambda d: _reconstruct(d, reconstruct, frames1, seed))
     detections1 = robots.tracker.detect(frames1)
     report.artifacts.update(frames_1=tuple(frames1), incomplete_model=initial.mesh)
@@ -439,7 +442,9 @@ def _loop(run, robots, workcell: Workcell, bear, seed: int, imagine_kwargs: dict
 
     # 4. Turn it there with the arm.
     handles1 = manipulation.handles_from_tags([detections1], [np.eye(4)])
-    model1 = initial.mesh
+    # Without the specks of fused noise that clustering kept (load_mesh would take them for
+    # other objects), as imagination on it saw it.
+    model1, _ = _without_specks(initial.mesh)
 
     def turn(d):
         d["handles_seen"] = sorted(handles1)
@@ -472,7 +477,7 @@ def _loop(run, robots, workcell: Workcell, bear, seed: int, imagine_kwargs: dict
         scene2 = franka.CollisionScene(panda, table_size=tuple(workcell.table_size), obstacles=[moved],
                                        margin=0.03)
         center2 = tuple(np.asarray(moved.bounds).mean(axis=0))
-        frames2 = run("scan_2", lambda d: _scan(robots, panda, scene2, center2, seed, d))
+        frames2 = run("scan_2", lambda d: _scan(robots, panda, scene2, center2, seed, d, workcell))
         second = run("reconstruct_2", lambda d: _reconstruct(d, reconstruct, frames2, seed))
 
         def fuse(d):
@@ -497,7 +502,12 @@ def _loop(run, robots, workcell: Workcell, bear, seed: int, imagine_kwargs: dict
 
     # 6. Imagine sitting on the model.
     def imagine_stage(d):
-        result = sitting.imagine(model, seed=seed, **imagine_kwargs)
+        with warnings.catch_warnings(record=True) as caught:
+            # A reconstruction is open where no camera saw; load_mesh says so and fills it with
+            # voxels. Expected: recorded in the report, not re-issued.
+            warnings.simplefilter("always")
+            result = sitting.imagine(model, seed=seed, **imagine_kwargs)
+        d["load_warnings"] = [str(w.message) for w in caught]
         d.update(is_chair=result.is_chair, functional_index=result.functional_index,
                  n_sitting_poses=len(result.sitting_poses),
                  correct_sittings=result.correct_sittings.tolist(), timings=result.timings)
@@ -602,9 +612,11 @@ def _accessible_pose(d: dict, imagination, model: trimesh.Trimesh, T_world_model
     stable_rotations = [p.rotation for p in imagination.stable_poses]
     toward_nao = math.atan2(nao_start[1] - workcell.object_home[1], nao_start[0] - workcell.object_home[0])
     tried, reasons = 0, {}
-    for rank, sp in enumerate(imagination.sitting_poses):
+    for rank, sp in enumerate(imagination.sitting_poses[:_ACCESS_SITTING_POSES]):
         yaws = [2 * math.pi * k / _ACCESS_YAWS for k in range(_ACCESS_YAWS)]
-        # The sitting direction after turning by psi is sp.yaw + psi; facing NAO's side first.
+        # The sitting direction after turning by psi is sp.yaw + psi; facing NAO's side first,
+        # and only within 90 degrees of it: NAO walks from its side and cannot pass the chair.
+        yaws = [psi for psi in yaws if abs(_wrap(sp.yaw + psi - toward_nao)) <= _ACCESS_MAX_TURN + 1e-9]
         yaws.sort(key=lambda psi: abs(_wrap(sp.yaw + psi - toward_nao)))
         for psi in yaws:
             for shift in _ACCESS_SHIFTS:

@@ -9,8 +9,8 @@ of its parts'. Chairs face +x: a sitter looks along +x, the backrest is at -x.
 Like the chairs of the paper this project reproduces (Meng et al., "Prepare the Chair for the
 Bear!"), every chair has four grasp handles under its seat (:class:`Handle`): small bars that
 hang from the seat's underside at the middle of its four sides, pointing radially outward, each
-with a fiducial tag on its bottom face, by which a parallel-jaw gripper picks the chair up to
-reorient it and perception tracks its pose. Radial bars at mid-side leave room for the hand
+with a fiducial tag on its outer end face, by which perception finds and tracks it whichever way
+the chair lies, and a parallel-jaw gripper picks the chair up to reorient it. Radial bars at mid-side leave room for the hand
 between the legs and let it grasp across the bar from outside and below the seat, with the chair
 upright as well as upside down.
 They stay strictly inside the convex hull of the chair without them, so they change neither its
@@ -69,11 +69,13 @@ class Handle:
     """A grasp handle under a chair's seat: a box-shaped bar with a square fiducial tag.
 
     Frame of a handle: the origin is at the centre of the bar; z is the outward normal of the
-    tag face, the bar's bottom face, so it points down, away from the seat's underside (mesh -z
-    when the chair is upright); x runs along the bar, which is radial: horizontal, pointing
-    outward from the seat's centre, the bar's outer end a centimetre or two inside the seat's
-    edge; y = z × x is the direction across the bar (tangential), in which a parallel-jaw
-    gripper closes its fingers, approaching along -z or tilted outward about y. Metres.
+    bar's bottom face, so it points down, away from the seat's underside (mesh -z when the chair
+    is upright); x runs along the bar, which is radial: horizontal, pointing outward from the
+    seat's centre, the bar's outer end a centimetre or two inside the seat's edge; y = z × x is
+    the direction across the bar (tangential), in which a parallel-jaw gripper closes its
+    fingers, approaching along -z or tilted outward about y. The tag is on the bar's outer end
+    face, its normal along +x: visible from around the chair when it stands upright (a tag under
+    the seat would face the table) as well as when it lies on its side or upside down. Metres.
 
     Attributes
     ----------
@@ -82,8 +84,8 @@ class Handle:
     size : (3,) float64
         Extents of the bar along its own x, y and z, metres. Read-only.
     tag_size : float
-        Edge length of the square tag centred on the bar's bottom face (the face at
-        z = +size[2] / 2 of the handle frame), metres; its edges are parallel to x and y.
+        Edge length of the square tag centred on the bar's outer end face (the face at
+        x = +size[0] / 2 of the handle frame), metres; its edges are parallel to y and z.
     tag_id : int
         0..3, unique per chair, by the side of the seat whose middle the bar hangs under and
         along which its x axis points: 0 front (+x), 1 left (+y), 2 back (-x), 3 right (-y),
@@ -103,8 +105,8 @@ class Handle:
 
     @property
     def tag_center(self) -> np.ndarray:
-        """(3,) centre of the tag (the bar's bottom face) in the mesh frame, metres."""
-        return self.pose[:3, :3] @ [0.0, 0.0, self.size[2] / 2] + self.pose[:3, 3]
+        """(3,) centre of the tag (the bar's outer end face) in the mesh frame, metres."""
+        return self.pose[:3, :3] @ [self.size[0] / 2, 0.0, 0.0] + self.pose[:3, 3]
 
     @property
     def corners(self) -> np.ndarray:

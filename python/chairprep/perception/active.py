@@ -209,7 +209,7 @@ class ActiveReconstruction:
         Every depth image of both scans fused
         (:func:`~chairprep.perception.reconstruction.fuse_scans`), then expressed in world frame
         1 (the object as it rested initially; compare it with ``initial`` directly), without
-        specks (connected pieces of less than 1 % of its faces). What touched the table in one
+        specks (connected pieces of less than 5 % of its faces). What touched the table in one
         scan comes from the other; only what both tables hid (or no camera saw) is missing.
         ``table_plane`` is the first scan's table (that of world frame 1),
         ``params["table_planes"]`` both tables in world frame 1.
@@ -302,9 +302,11 @@ class ActiveReconstruction:
 
 
 # Connected pieces of a reconstructed surface with less than this fraction of its faces are
-# specks (a few triangles of fused noise that DBSCAN kept with the object): dropped before the
-# surface goes to imagination, whose load_mesh refuses meshes of several far-apart objects.
-_SPECK_FRACTION = 0.01
+# specks (a few triangles of fused noise that DBSCAN kept with the object, or a thin part seen
+# apart from the rest, like an armrest 1 cm off the reconstructed seat, measured 3.5 % of the
+# faces): dropped before the surface goes to imagination, whose load_mesh refuses meshes of
+# several far-apart objects.
+_SPECK_FRACTION = 0.05
 
 
 def _without_specks(mesh: trimesh.Trimesh) -> tuple[trimesh.Trimesh, int]:
@@ -416,7 +418,7 @@ def active_reconstruction(
     1. :func:`~chairprep.perception.place_on_table` ``(mesh, rotation)``, :func:`scan`,
        :func:`reconstruct`: the incomplete model, world frame 1.
     2. :func:`chairprep.imagine_stable_poses` on the incomplete model without its specks
-       (connected pieces of less than 1 % of its faces, which :func:`chairprep.load_mesh`
+       (connected pieces of less than 5 % of its faces, which :func:`chairprep.load_mesh`
        would take for other objects), on the paper's 15 x 15 drop grid unless
        ``stable_pose_kwargs`` says otherwise (the drops take a fraction of a second; loading
        the open model, which :func:`chairprep.load_mesh` fills with voxels, and its convex
@@ -444,7 +446,7 @@ def active_reconstruction(
     6. :func:`~chairprep.perception.reconstruction.fuse_scans` of both scans in world frame 2
        (scan-1 cameras at ``T @ T_world1_camera``; each scan's table removed in its own world
        frame), then the model is moved to world frame 1 by ``inv(T)``, and specks (pieces of
-       less than 1 % of its faces) are dropped, so that it can go to imagination as it is.
+       less than 5 % of its faces) are dropped, so that it can go to imagination as it is.
 
     Parameters
     ----------

@@ -25,7 +25,7 @@ from ..errors import InputError
 from .camera import DepthFrame, _frame_list, _number, _seed
 from .scene import Scene
 
-__all__ = ["TagDetection", "detect_tags", "tag_pose_in_object"]
+__all__ = ["TagDetection", "detect_tags", "tag_pose_in_object", "T_handle_tag"]
 
 # A ray to the tag centre that hits something this much closer than the tag is occluded, metres:
 # a few mm, well above the ray caster's float32 error at 1-2 m and below any occluder's thickness.
@@ -77,8 +77,9 @@ class TagDetection:
 def tag_pose_in_object(handle: Any) -> np.ndarray:
     """(4, 4) float64: the pose of a handle's tag in the object's mesh frame.
 
-    The handle frame moved along its z axis (the tag normal) by half the bar's height, to the
-    centre of the bar's bottom face, where the tag is.
+    The tag is on the bar's outer end face (the face at x = +size[0] / 2 of the handle frame,
+    facing away from the seat's centre), where cameras around the object see it whichever way
+    the chair lies: tag z (its outward normal) = handle x, tag x = handle y, tag y = handle z.
 
     Parameters
     ----------
@@ -97,9 +98,16 @@ def tag_pose_in_object(handle: Any) -> np.ndarray:
     R = pose[:3, :3]
     if np.abs(R @ R.T - np.eye(3)).max() > 1e-6 or np.linalg.det(R) < 0:
         raise InputError("a handle's pose must be a rigid transform")
-    offset = np.eye(4)
-    offset[2, 3] = size[2] / 2.0
-    return pose @ offset
+    return pose @ T_handle_tag(size)
+
+
+def T_handle_tag(size: Any) -> np.ndarray:
+    """(4, 4) float64: the tag's pose in the handle frame of a bar of extents ``size`` (metres):
+    centred on its outer end face, its normal along the bar (see :func:`tag_pose_in_object`)."""
+    T = np.eye(4)
+    T[:3, :3] = [[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
+    T[0, 3] = float(np.asarray(size, dtype=np.float64)[0]) / 2.0
+    return T
 
 
 def _check_handles(handles: Any) -> list:

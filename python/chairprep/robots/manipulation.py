@@ -43,7 +43,8 @@ __all__ = [
 ]
 
 #: The handle the robot is built for: a bar 7 cm long, 2 cm across (the grasp width), 2 cm
-#: high, with its tag on the face away from the object (:class:`chairprep.objects.generate.Handle`).
+#: high, hanging radially under a seat, with its tag on its outer end face
+#: (:class:`chairprep.objects.generate.Handle`).
 HANDLE_SIZE = (0.07, 0.02, 0.02)
 
 # Approach tilts about the bar's across-axis y, in the plane of the bar and the tag normal:
@@ -59,6 +60,7 @@ _PLACE_CLEARANCE = 0.02  # m above the target pose where the descent to contact 
 _DESCENT = 0.06  # m the force-threshold descent may cover
 _CONTACT_FORCE = 5.0  # N: the descent stops at this external force
 _FINGER_LINKS = (8, 9)  # the hand and fingers, which touch the object at the handle
+_OBJECT_MARGIN = 0.02  # m between the arm and the object model (the table keeps 1 cm)
 
 
 @dataclass(frozen=True)
@@ -168,7 +170,7 @@ def handles_from_tags(detections: Sequence[Sequence[Any]], T_object_from_world: 
         Per scan, the object-frame-from-world transform (the inverse of the object's pose in that
         scan): identity for the first scan of a reconstruction in its world frame.
     handle_size : (3,) float
-        The bar's extents: the handle centre is half its height behind the tag.
+        The bar's extents: the handle centre is half its length behind the tag on its end face.
 
     Returns
     -------
@@ -180,8 +182,10 @@ def handles_from_tags(detections: Sequence[Sequence[Any]], T_object_from_world: 
 
     if len(detections) != len(T_object_from_world):
         raise InputError("one object-from-world transform per scan is needed")
+    from ..perception.tags import T_handle_tag
+
     by_id: dict[int, list[np.ndarray]] = {}
-    back = _translation([0.0, 0.0, -float(handle_size[2]) / 2])
+    back = np.linalg.inv(T_handle_tag(handle_size))
     for dets, T in zip(detections, T_object_from_world):
         T = np.asarray(T, dtype=np.float64)
         for d in dets:
@@ -211,8 +215,10 @@ def resting_pose(vertices: np.ndarray, rotation: np.ndarray, xy: Sequence[float]
 
 
 def _scene(panda: franka.Panda, workcell: Workcell, obstacles: Sequence[trimesh.Trimesh]) -> franka.CollisionScene:
+    # Around the object model the arm keeps a wider margin: a model from one scan misses what
+    # the table hid (measured: arms planned 1 cm off an incomplete model hit the true chair).
     return franka.CollisionScene(panda, table_size=tuple(workcell.table_size), table_center=(0.0, 0.0),
-                                 obstacles=list(obstacles))
+                                 obstacles=list(obstacles), margin=_OBJECT_MARGIN if obstacles else 0.01)
 
 
 def _moved(mesh: trimesh.Trimesh, T: np.ndarray) -> trimesh.Trimesh:
@@ -230,6 +236,7 @@ class _Checker:
         self._picks: dict[tuple, Any] = {}
         self._places: dict[tuple, Any] = {}
         self.free = _scene(panda, workcell, [])
+        self.contact = franka.CollisionScene(panda, table_size=tuple(workcell.table_size), margin=0.0)
 
     @staticmethod
     def _key(T: np.ndarray, grasp: Grasp) -> tuple:
@@ -259,6 +266,8 @@ class _Checker:
         return self._places[key]
 
     def _pick(self, T_obj: np.ndarray, grasp: Grasp):
+        # The same straight lines execute_pick_place follows, from the same starts: what is
+        # checked here is what runs.
         scene = self.scene_with_object_at(T_obj)
         T_grasp = T_obj @ grasp.T_object_tcp
         if T_grasp[2, 3] < 0.02:
@@ -267,13 +276,13 @@ class _Checker:
         q_pre = self.ik(T_pre, franka.HOME)
         if q_pre is None or not scene.is_valid(q_pre):
             return None
-        q_grasp = self.ik(T_grasp, q_pre)
-        if q_grasp is None or np.max(np.abs(q_grasp - q_pre)) > 1.0 \
-                or not scene.is_valid(q_grasp, ignore_links_for_obstacles=_FINGER_LINKS):
-            return None
         attached = franka.Attachment.from_mesh(_moved(self.model, T_obj), T_grasp, seed=self.seed)
-        q_lift = self.ik(_translation([0, 0, _LIFT]) @ T_grasp, q_grasp)
-        if q_lift is None or not self.free.is_valid(q_lift, attached=attached):
+        try:
+            q_grasp = franka.cartesian_path(self.panda, scene, q_pre, T_grasp,
+                                            ignore_links_for_obstacles=_FINGER_LINKS).waypoints[-1]
+            q_lift = franka.cartesian_path(self.panda, self.free, q_grasp, _translation([0, 0, _LIFT]) @ T_grasp,
+                                           attached=attached).waypoints[-1]
+        except PlanningError:
             return None
         return q_pre, q_grasp, q_lift
 
@@ -286,14 +295,14 @@ class _Checker:
         attached = franka.Attachment.from_mesh(_moved(self.model, T_above), T_tcp, seed=self.seed)
         if not self.free.is_valid(q, attached=attached):
             return None
-        # The descent ends with the object on the table: the arm must be clear of it there too
-        # (the object itself touches the table, so only the arm is checked).
-        q_down = self.ik(T_to @ grasp.T_object_tcp, q)
-        if q_down is None or np.max(np.abs(q_down - q)) > 0.3 or not self.free.is_valid(q_down):
-            return None
-        # After letting go the hand backs out along the approach: that pose must be reachable.
-        q_back = self.ik(T_tcp @ _translation([0, 0, -_PREGRASP]), q)
-        if q_back is None:
+        # The descent ends with the object on the table, so only the arm is checked on the way
+        # down (as the twin checks it); then the hand backs out along the approach.
+        T_down = T_to @ grasp.T_object_tcp
+        try:
+            q_down = franka.cartesian_path(self.panda, self.contact, q, T_down, steps=10).waypoints[-1]
+            franka.cartesian_path(self.panda, self.scene_with_object_at(T_to), q_down,
+                                  T_down @ _translation([0, 0, -_PREGRASP]), ignore_links_for_obstacles=_FINGER_LINKS)
+        except PlanningError:
             return None
         return q
 
@@ -382,7 +391,7 @@ def execute_pick_place(arm, panda: franka.Panda, model: trimesh.Trimesh, move: P
 
     Approach (planned with OMPL around the object), close in and grasp (straight line), lift
     (straight up), carry and turn (planned with the object attached), descend until contact,
-    open, back out (straight line), and return to the ready pose.
+    open, back out (straight line), and return to the workcell's parking pose.
 
     Returns
     -------
@@ -431,7 +440,7 @@ def execute_pick_place(arm, panda: franka.Panda, model: trimesh.Trimesh, move: P
                                               T_release @ _translation([0, 0, -_PREGRASP]),
                                               ignore_links_for_obstacles=_FINGER_LINKS)
     arm.follow(paths["back_out"].interpolate())
-    paths["home"] = franka.plan(around_after, paths["back_out"].waypoints[-1], franka.HOME,
+    paths["home"] = franka.plan(around_after, paths["back_out"].waypoints[-1], workcell.arm_park,
                                 time_limit=time_limit, seed=seed)
     arm.follow(paths["home"].interpolate())
     return {"paths": paths, "descent": float(descent), "handle": move.grasp.handle_id}

@@ -1304,8 +1304,14 @@ def plan_approach(start: Any, stance: Any, chair_polygon: Any, obstacles: Any, b
         raise PlanningError(f"cannot plan the approach: walking to the pre-stance ({pre[0]:.3f}, {pre[1]:.3f}), "
                             f"{d:.3f} m behind the stance, failed: {exc}") from exc
     poses = np.vstack([walk.poses, g[None]])
+    k = len(walk.poses) - 1
+    # The re-check a walk's executor makes (1 cm steps, not the 5 mm grid of the search).
+    if not path_is_valid(poses, others, b, r, max_step=0.01, final_step_start=k, chair_polygon=chair,
+                         feet_margin=margin):
+        raise PlanningError(f"cannot plan the approach: the final step of {d:.3f} m to the stance "
+                            f"({g[0]:.3f}, {g[1]:.3f}) fails the path check between its 5 mm samples")
     return WalkPath(_readonly(poses), walk.length + d, time.perf_counter() - t0, walk.planner + "+final step",
-                    final_step_start=len(walk.poses) - 1)
+                    final_step_start=k)
 
 
 def _ompl_rrtconnect(s, g, obs, b, r, time_limit, seed):

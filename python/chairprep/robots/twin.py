@@ -194,7 +194,7 @@ class _TwinNao:
         # The true chair: NAO's disc keeps clear of it while travelling, its feet on the last step.
         chair = nao.footprint_polygon(t.scene.object_world())
         if not nao.path_is_valid(p, [t.workcell.arm_footprint()], t.workcell.walk_bounds, nao.FOOTPRINT_RADIUS,
-                                 final_step_start=final_step_start, chair_polygon=chair):
+                                 final_step_start=final_step_start, chair_polygon=chair, feet_margin=0.0):
             raise RobotError("NAO bumped into the chair, the arm or walked off the table: the walk was stopped")
         t.nao_se2 = p[-1].copy()
         t._log("walk", {"poses": p.copy()})
@@ -276,7 +276,7 @@ class SimulatedTwin:
         self.scene = self._shifted(scene, workcell.object_home)
         self.initial_scene = self.scene
         self.panda = franka.Panda(workcell.arm_base)
-        self.q = np.array(franka.HOME, dtype=np.float64)
+        self.q = np.array(workcell.arm_park, dtype=np.float64)
         self.held: np.ndarray | None = None  # T_tcp_file while grasped
         self.gripper_closed = False
         self.nao_se2 = np.array(workcell.nao_start, dtype=np.float64)

@@ -44,6 +44,11 @@ class Workcell:
         NAO's start, SE(2) ``(x, y, yaw)``.
     object_home : (2,) float64
         Where the object is first put down, xy metres.
+    arm_park : (7,) float64
+        The arm's parking configuration, radians: folded back over its base (the hand behind
+        it, every link more than 0.36 m behind the object's home), out of the way of the
+        objects, of the scan and of NAO. The arm
+        starts there and returns there after each task.
     """
 
     table_size: np.ndarray = field(default_factory=lambda: _ro((1.6, 0.8, 0.05)))
@@ -52,6 +57,7 @@ class Workcell:
     arm_footprint_radius: float = 0.18
     nao_start: np.ndarray = field(default_factory=lambda: _ro((0.62, 0.0, math.pi)))
     object_home: np.ndarray = field(default_factory=lambda: _ro((0.0, 0.0)))
+    arm_park: np.ndarray = field(default_factory=lambda: _ro((0.0, -1.65, 0.0, -2.5, 0.0, 0.8, math.pi / 4)))
 
     def __post_init__(self) -> None:
         size = np.array(self.table_size, dtype=np.float64)
@@ -68,7 +74,11 @@ class Workcell:
             raise InputError("object_home must be (x, y)")
         if not (math.isfinite(self.arm_footprint_radius) and self.arm_footprint_radius > 0):
             raise InputError("arm_footprint_radius must be positive metres")
-        for name, value in (("table_size", size), ("arm_base", base), ("nao_start", start), ("object_home", home)):
+        park = np.array(self.arm_park, dtype=np.float64)
+        if park.shape != (7,) or not np.all(np.isfinite(park)):
+            raise InputError("arm_park must be 7 joint angles (radians)")
+        for name, value in (("table_size", size), ("arm_base", base), ("nao_start", start), ("object_home", home),
+                            ("arm_park", park)):
             object.__setattr__(self, name, _ro(value))
 
     @property
