@@ -55,7 +55,10 @@ OUTCOMES = {
 # Scan viewpoints the arm tries: rings around the object at these distances from its centre and
 # elevations; each view also in four rolls about its optical axis (any roll sees the same).
 _VIEW_RADII = (0.55, 0.45)
-_VIEW_ELEVATIONS = np.radians([30.0, 50.0, 70.0])
+# The lowest ring sees the tags on the handles' ends under a seat (from higher up the seat's
+# edge hides them); the higher rings see the top and the seat.
+_VIEW_ELEVATIONS = np.radians([15.0, 30.0, 50.0, 70.0])
+_VIEWS_PER_RING = (4, 3, 2, 1)
 _VIEW_AZIMUTHS = 12
 _MIN_VIEWS = 6
 _MAX_VIEWS = 10
@@ -217,11 +220,12 @@ def _overview(d: dict, robots, panda, scene, workcell: Workcell, seed: int):
 def arm_viewpoints(panda, scene, center: Sequence[float], *, seed: int = 0, max_views: int = _MAX_VIEWS):
     """Scan viewpoints around ``center`` that the arm reaches without collision.
 
-    Candidates are rings at 0.55 m and 0.45 m from the centre, at 30, 50 and 70 degrees
+    Candidates are rings at 0.55 m and 0.45 m from the centre, at 15, 30, 50 and 70 degrees
     elevation, 12 azimuths each, every view in four rolls about its optical axis; a view is kept
     when :meth:`Panda.ik_camera` solves it and the configuration is valid in ``scene``. At most
-    one view per ring position is kept (the first radius and roll that works), then at most
-    ``max_views`` views spread over azimuth and elevation.
+    one view per ring position is kept (the first radius and roll that works), then 4, 3, 2 and 1
+    views per ring from the lowest up (spread over azimuth; a ring short of views passes its
+    share up), at most ``max_views``.
 
     Returns
     -------
@@ -260,10 +264,22 @@ def arm_viewpoints(panda, scene, center: Sequence[float], *, seed: int = 0, max_
                     q = None
                 if q is not None:
                     break
-    if len(found) > max_views:
-        idx = np.round(np.linspace(0, len(found) - 1, max_views)).astype(int)
-        found = [found[i] for i in idx]
-    return [(T, q) for _, _, T, q in found]
+    # Spread over azimuth within each ring, most from the low rings; rings short of views leave
+    # their share to the others.
+    rings = [[v for v in found if v[0] == float(el)] for el in _VIEW_ELEVATIONS]
+    quota = list(_VIEWS_PER_RING)
+    for k, ring in enumerate(rings):
+        spare = quota[k] - len(ring)
+        if spare > 0 and k + 1 < len(quota):
+            quota[k] -= spare
+            quota[k + 1] += spare
+    chosen = []
+    for ring, n in zip(rings, quota):
+        if ring and n > 0:
+            idx = np.unique(np.round(np.linspace(0, len(ring) - 1, min(n, len(ring)))).astype(int))
+            chosen += [ring[i] for i in idx]
+    chosen = chosen[:max_views]
+    return [(T, q) for _, _, T, q in chosen]
 
 
 def _scan(robots, panda, scene, center, seed: int, details: dict, workcell: Workcell) -> list:
