@@ -204,6 +204,47 @@ def _proper_rotation(M: np.ndarray) -> np.ndarray:
     return R
 
 
+def _register_to(unseen: trimesh.Trimesh, chair: trimesh.Trimesh, samples: int, seed: int):
+    """ICP of ``unseen``'s surface samples onto ``chair`` from 24 starts -- every proper rotation
+    taking one set of principal axes of inertia onto the other, centroids matched -- keeping
+    the result with the smallest two-sided mean surface distance.
+
+    trimesh's ``mesh_other`` tries fewer starts and picks by a one-sided cost on few samples,
+    which a chair fools: measured, it returned alignments 130-180 degrees off (3.6 cm mean
+    error) with a cost of 4e-6 m^2. Returns ``(matrix, mean distance in m)``."""
+    import itertools
+
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(seed)
+    a = unseen.sample(samples, seed=rng)
+    b = chair.sample(samples, seed=rng)
+    # Dense samples stand in for the surfaces (KD-tree queries, not mesh proximity: 24 starts).
+    dense_a, dense_b = unseen.sample(8 * samples, seed=rng), chair.sample(8 * samples, seed=rng)
+    tree_a, tree_b = cKDTree(dense_a), cKDTree(dense_b)
+    Va, Vb = unseen.principal_inertia_vectors.T, chair.principal_inertia_vectors.T  # columns = axes
+    ca, cb = unseen.center_mass, chair.center_mass
+    best = None
+    for perm in itertools.permutations(range(3)):
+        for signs in itertools.product((1.0, -1.0), repeat=3):
+            P = np.zeros((3, 3))
+            P[list(perm), range(3)] = signs
+            R0 = Vb @ P.T @ Va.T
+            if np.linalg.det(R0) < 0:
+                continue
+            T0 = np.eye(4)
+            T0[:3, :3], T0[:3, 3] = R0, cb - R0 @ ca
+            M, _, _ = trimesh.registration.icp(a, dense_b, initial=T0, threshold=1e-7, max_iterations=40,
+                                               reflection=False, scale=False)
+            there = tree_b.query(a @ M[:3, :3].T + M[:3, 3])[0].mean()
+            Mi = np.linalg.inv(M)
+            back = tree_a.query(b @ Mi[:3, :3].T + Mi[:3, 3])[0].mean()
+            cost = 0.5 * (there + back)
+            if best is None or cost < best[1]:
+                best = (M, float(cost))
+    return best
+
+
 def icp_canonical(obj, *, seed: int = 0, threads: int = 0, canonical: str = "four_leg_chair",
                   samples: int = 500) -> Prediction:
     """ICP Canonical: register to the canonical chair (``generate(canonical, 0)``, whose
@@ -214,8 +255,7 @@ def icp_canonical(obj, *, seed: int = 0, threads: int = 0, canonical: str = "fou
     # The unseen object in its file frame, as the points a robot would register.
     T_fc = mesh.T_file_from_canonical
     unseen = trimesh.Trimesh(mesh.vertices @ T_fc[:3, :3].T + T_fc[:3, 3], mesh.faces, process=False)
-    M, cost = trimesh.registration.mesh_other(unseen, chair, samples=samples, scale=False, reflection=False,
-                                              seed=seed)
+    M, cost = _register_to(unseen, chair, samples, seed)
     R_reg = _proper_rotation(M)  # orthonormalised: ICP's accumulated transform drifts slightly
     return _settled_prediction("icp_canonical", mesh, R_cano @ R_reg, seed, threads, t0,
                                {"registration_cost": float(cost), "canonical": canonical})

@@ -64,12 +64,12 @@ _MIN_VIEWS = 6
 _MAX_VIEWS = 10
 # The overview pose: the camera this far (m) from a point 0.2 m above the object's home, on
 # the arm's side, this high (rad) -- reachable and seeing the whole home area from above.
-_OVERVIEW_RADIUS = 0.65
+_OVERVIEW_RADIUS = 0.8
 _OVERVIEW_ELEVATION = math.radians(70.0)
 _TABLE_CLEARANCE = 0.015  # m: overview points below this are the table
 _HOME_RADIUS = 0.45  # m around the object's home where the object is looked for
 _BOX_MARGIN = 0.05  # m grown around the object's box seen in the overview (its unseen far side)
-_MAX_EXTENT = 0.75  # m: larger objects are beyond the arm (and not child-size)
+_MAX_EXTENT = 0.70  # m: larger objects are beyond the arm (and not child-size: those are up to 0.65 m)
 # Accessibility: planar rotations (steps) and shifts (m) of the functional pose that are tried.
 _ACCESS_YAWS = 12
 _ACCESS_SHIFTS = ((0.0, 0.0), (0.06, 0.0), (0.0, 0.06), (0.0, -0.06))
@@ -199,6 +199,12 @@ def _overview(d: dict, robots, panda, scene, workcell: Workcell, seed: int):
         raise _Stop("failed", "the arm cannot reach its overview pose above the object's place")
     robots.arm.follow(franka.plan(scene, robots.arm.joint_positions(), q, seed=seed).interpolate())
     frame = robots.camera.capture()
+    # An object that runs off the image is larger than the view (0.8 m across at the home).
+    above = frame.valid & (_pixel_heights(frame) > _TABLE_CLEARANCE)
+    border = np.concatenate([above[:2].ravel(), above[-2:].ravel(), above[:, :2].ravel(), above[:, -2:].ravel()])
+    if border.any():
+        raise _Stop("failed", "the object is too big for the arm: it runs off the overview image, more than "
+                              f"{_MAX_EXTENT:.2f} m across (the workcell handles child-size furniture)")
     points = np.asarray(frame.points_world())
     # Above the table and near the object's home: grazing views of the far table edge are noisy
     # by more than the table clearance. Percentiles drop the last specks of noise.
@@ -215,6 +221,17 @@ def _overview(d: dict, robots, panda, scene, workcell: Workcell, seed: int):
         raise _Stop("failed", f"the object is too big for the arm: it is {extent:.2f} m across, the workcell "
                               f"handles objects up to {_MAX_EXTENT:.2f} m (child-size furniture)")
     return frame, _box_mesh((low + high) / 2, (high - low) / 2 + _BOX_MARGIN)
+
+
+def _pixel_heights(frame) -> np.ndarray:
+    """(h, w) world height of each pixel's point (NaN where the depth is invalid), metres."""
+    h, w = frame.depth.shape
+    v, u = np.mgrid[0:h, 0:w]
+    z = np.where(frame.valid, frame.depth, np.nan)
+    K = frame.intrinsics
+    cam = np.stack([(u - K.cx) / K.fx * z, (v - K.cy) / K.fy * z, z], axis=-1)
+    T = np.asarray(frame.T_world_camera)
+    return cam @ T[2, :3] + T[2, 3]
 
 
 def arm_viewpoints(panda, scene, center: Sequence[float], *, seed: int = 0, max_views: int = _MAX_VIEWS):

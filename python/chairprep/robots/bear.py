@@ -47,6 +47,7 @@ from .. import _engine
 from ..collision import DecompositionMethod, convex_pieces
 from ..errors import InputError
 from ..mesh import Mesh, load_mesh
+from ..perception.camera import _rigid  # the package's one check of rigid transforms
 
 __all__ = [
     "BearPart",
@@ -138,24 +139,6 @@ def _number(name: str, value: Any, lo: float, hi: float) -> float:
     if not (np.isfinite(value) and lo <= value <= hi):
         raise InputError(f"{name} must be in [{lo:g}, {hi:g}], got {value!r}")
     return value
-
-
-def _rigid(value: Any, what: str) -> np.ndarray:
-    """A validated float64 copy of a (4, 4) rigid transform."""
-    try:
-        T = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InputError(f"{what} must be a (4, 4) array of numbers") from None
-    if T.shape != (4, 4):
-        raise InputError(f"{what} must have shape (4, 4), got {T.shape}")
-    if not np.all(np.isfinite(T)):
-        raise InputError(f"{what} contains NaN or inf")
-    R = T[:3, :3]
-    err = float(np.abs(R @ R.T - np.eye(3)).max())
-    if err > 1e-6 or np.linalg.det(R) < 0 or not np.allclose(T[3], [0.0, 0.0, 0.0, 1.0]):
-        raise InputError(f"{what} must be a rigid transform: an orthonormal rotation with det +1 "
-                         f"(|R R^T - I| = {err:.2g}) and last row 0 0 0 1")
-    return T
 
 
 def _pose(R: np.ndarray, p: np.ndarray) -> np.ndarray:
