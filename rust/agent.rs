@@ -38,10 +38,9 @@
 //! `[1/8, 0.36]`, gives agents 0.78 m to 2.25 m tall. (The authors' comments say 1.3 m and
 //! 2.5 m; they presumably counted the trimmed feet and a different head reference.)
 
-use rapier3d::math::Rotation;
 use rapier3d::prelude::*;
 
-use crate::math::{from_sim, mat_to_sim, to_sim, Mat3, Vec3};
+use crate::math::{from_sim, pose_from_sim, pose_to_sim, to_sim, Mat3, Vec3};
 use crate::pose::Pose;
 
 /// Number of revolute joints (degrees of freedom besides the free pelvis).
@@ -532,18 +531,6 @@ pub struct Ragdoll {
     joint_bodies: Vec<RigidBodyHandle>,
 }
 
-fn sim_pose(p: &Pose) -> rapier3d::math::Pose {
-    rapier3d::math::Pose::from_parts(
-        to_sim(p.translation),
-        Rotation::from_mat3(&mat_to_sim(p.rotation)).normalize(),
-    )
-}
-
-fn from_sim_pose(p: &rapier3d::math::Pose) -> Pose {
-    let q = p.rotation.as_dquat().normalize();
-    Pose::new(Mat3::from_quat(q), from_sim(p.translation))
-}
-
 impl Ragdoll {
     /// Builds the agent described by `spec` into `world`, its pelvis frame at `pelvis` and its
     /// joints at `q` (clamped into their limits), at rest. It does not touch the world's
@@ -564,7 +551,7 @@ impl Ragdoll {
         for (l, (_, pose)) in spec.links.iter().zip(&poses) {
             let body = world.insert_body(
                 RigidBodyBuilder::dynamic()
-                    .pose(sim_pose(pose))
+                    .pose(pose_to_sim(pose))
                     .can_sleep(false),
             );
             let shape = match l.shape {
@@ -611,7 +598,7 @@ impl Ragdoll {
                     let pose = parent_pose.compose(&Pose::new(rot, j0.anchor));
                     world.insert_body(
                         RigidBodyBuilder::dynamic()
-                            .pose(sim_pose(&pose))
+                            .pose(pose_to_sim(&pose))
                             .can_sleep(false)
                             .additional_mass_properties(MassProperties::new(
                                 Vector::ZERO,
@@ -715,13 +702,13 @@ impl Ragdoll {
     pub fn link_poses(&self, world: &PhysicsWorld) -> Vec<(LinkName, Pose)> {
         LinkName::ALL
             .iter()
-            .map(|&n| (n, from_sim_pose(world.bodies[self.body(n)].position())))
+            .map(|&n| (n, pose_from_sim(world.bodies[self.body(n)].position())))
             .collect()
     }
 
     /// Current world pose of the pelvis link frame.
     pub fn pelvis_pose(&self, world: &PhysicsWorld) -> Pose {
-        from_sim_pose(world.bodies[self.body(LinkName::Pelvis)].position())
+        pose_from_sim(world.bodies[self.body(LinkName::Pelvis)].position())
     }
 
     /// Current world position of a link's collider centre (sphere centre, capsule midpoint).

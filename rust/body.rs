@@ -18,16 +18,15 @@
 //! (the body is then slightly denser where parts overlap); for a plush toy of overlapping balls
 //! and capsules this is within the uncertainty of the stuffing.
 
-use rapier3d::math::Rotation;
 use rapier3d::prelude::*;
 
 use crate::error::{invalid_param, EngineError, Result};
 use crate::guard::catch_quietly;
-use crate::math::{from_sim, mat_to_sim, to_sim, Mat3, Vec3};
+use crate::math::{from_sim, pose_from_sim, pose_to_sim, Mat3, Vec3};
 use crate::pose::Pose;
 use crate::shape::{MassProps, RigidObject, TriMeshData};
 use crate::sitting::FixedObject;
-use crate::stable::GRAVITY;
+use crate::stable::{check_stepping, GRAVITY};
 
 /// Speed of the body's centre of mass above which the state counts as diverged, m/s.
 const MAX_SPEED: f64 = 50.0;
@@ -345,18 +344,7 @@ impl Default for BodyDropParams {
 impl BodyDropParams {
     /// Checks every range; errors name the parameter.
     pub fn validate(&self) -> Result<()> {
-        if !(self.dt > 1e-5 && self.dt <= 0.05) {
-            return Err(invalid_param(format!(
-                "dt must be in (1e-5, 0.05] s, got {}",
-                self.dt
-            )));
-        }
-        if !(1..=64).contains(&self.substeps) {
-            return Err(invalid_param(format!(
-                "substeps must be in [1, 64], got {}",
-                self.substeps
-            )));
-        }
+        check_stepping(self.dt, self.substeps)?;
         if !(self.duration > 0.0 && self.duration <= 120.0) {
             return Err(invalid_param(format!(
                 "duration must be in (0, 120] s, got {}",
@@ -457,18 +445,6 @@ impl BodyOutcome {
     }
 }
 
-fn sim_pose(p: &Pose) -> rapier3d::math::Pose {
-    rapier3d::math::Pose::from_parts(
-        to_sim(p.translation),
-        Rotation::from_mat3(&mat_to_sim(p.rotation)).normalize(),
-    )
-}
-
-fn from_sim_pose(p: &rapier3d::math::Pose) -> Pose {
-    let q = p.rotation.as_dquat().normalize();
-    Pose::new(Mat3::from_quat(q), from_sim(p.translation))
-}
-
 fn new_world(params: &BodyDropParams) -> (PhysicsWorld, ColliderHandle) {
     let mut world = PhysicsWorld::new();
     world.gravity = Vector::new(0.0, 0.0, -GRAVITY as f32);
@@ -536,7 +512,7 @@ fn run(
     });
     let rb = world.insert_body(
         RigidBodyBuilder::dynamic()
-            .pose(sim_pose(start))
+            .pose(pose_to_sim(start))
             .additional_mass_properties(mass.to_sim())
             .linear_damping(params.linear_damping as f32)
             .angular_damping(params.angular_damping as f32)
@@ -549,7 +525,7 @@ fn run(
             world.insert_collider(
                 p.shape
                     .collider()
-                    .position(sim_pose(&p.pose))
+                    .position(pose_to_sim(&p.pose))
                     .density(0.0)
                     .friction(params.friction as f32)
                     .restitution(params.restitution as f32),
@@ -560,11 +536,11 @@ fn run(
 
     let n_steps = params.steps();
     let mut times = vec![0.0];
-    let mut poses = vec![from_sim_pose(world.bodies[rb].position())];
+    let mut poses = vec![pose_from_sim(world.bodies[rb].position())];
     for step in 1..=n_steps {
         world.step();
         let b = &world.bodies[rb];
-        let pose = from_sim_pose(b.position());
+        let pose = pose_from_sim(b.position());
         let v = from_sim(b.linvel());
         let w = from_sim(b.angvel());
         if !(pose.is_finite() && v.is_finite() && w.is_finite()) {
@@ -584,7 +560,7 @@ fn run(
         }
     }
     let b = &world.bodies[rb];
-    let final_pose = from_sim_pose(b.position());
+    let final_pose = pose_from_sim(b.position());
     let linear_velocity = from_sim(b.linvel());
     let angular_velocity = from_sim(b.angvel());
     // Contact recycling (rapier's default, kept for the dynamics as in every drop of the engine)

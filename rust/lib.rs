@@ -50,6 +50,21 @@ pub mod math {
     pub fn mat_to_sim(m: Mat3) -> rapier3d::math::Matrix {
         m.as_mat3()
     }
+
+    /// A pose for the f32 simulation (its rotation renormalised after the cast).
+    pub fn pose_to_sim(p: &crate::pose::Pose) -> rapier3d::math::Pose {
+        rapier3d::math::Pose::from_parts(
+            to_sim(p.translation),
+            rapier3d::math::Rotation::from_mat3(&mat_to_sim(p.rotation)).normalize(),
+        )
+    }
+
+    /// A pose read back from the f32 simulation; the quaternion is renormalised in f64 so that
+    /// the rotation matrices users get are orthonormal to f64 precision.
+    pub fn pose_from_sim(p: &rapier3d::math::Pose) -> crate::pose::Pose {
+        let q = p.rotation.as_dquat().normalize();
+        crate::pose::Pose::new(Mat3::from_quat(q), from_sim(p.translation))
+    }
 }
 
 pub use body::{

@@ -10,16 +10,15 @@
 
 use crate::guard::catch_quietly;
 
-use rapier3d::math::Rotation;
 use rapier3d::prelude::*;
 
 use crate::agent::{AgentSpec, Configuration, LinkContacts, LinkName, LinkShape, Ragdoll};
 use crate::error::{invalid_mesh, invalid_param, Result};
-use crate::math::{from_sim, mat_to_sim, to_sim};
+use crate::math::{from_sim, pose_to_sim, to_sim};
 use crate::pose::Pose;
 use crate::settle::{SettleMonitor, SettleParams};
 use crate::shape::TriMeshData;
-use crate::stable::GRAVITY;
+use crate::stable::{check_stepping, GRAVITY};
 
 /// Half the side of the square ground slab, metres.
 const GROUND_HALF_WIDTH: f32 = 50.0;
@@ -131,7 +130,7 @@ impl FixedObject {
 
     /// Inserts the object into `world` as a fixed body; returns its collider.
     pub fn insert(&self, world: &mut PhysicsWorld) -> ColliderHandle {
-        let body = world.insert_body(RigidBodyBuilder::fixed().pose(sim_pose(&self.pose)));
+        let body = world.insert_body(RigidBodyBuilder::fixed().pose(pose_to_sim(&self.pose)));
         world.insert_collider(
             ColliderBuilder::new(self.shape.clone())
                 .friction(OBJECT_FRICTION as f32)
@@ -139,13 +138,6 @@ impl FixedObject {
             Some(body),
         )
     }
-}
-
-fn sim_pose(p: &Pose) -> rapier3d::math::Pose {
-    rapier3d::math::Pose::from_parts(
-        to_sim(p.translation),
-        Rotation::from_mat3(&mat_to_sim(p.rotation)).normalize(),
-    )
 }
 
 /// Parameters of one sitting drop.
@@ -201,18 +193,7 @@ impl Default for SittingDropParams {
 impl SittingDropParams {
     /// Checks every range; errors name the parameter.
     pub fn validate(&self) -> Result<()> {
-        if !(self.dt > 1e-5 && self.dt <= 0.05) {
-            return Err(invalid_param(format!(
-                "dt must be in (1e-5, 0.05] s, got {}",
-                self.dt
-            )));
-        }
-        if !(1..=64).contains(&self.substeps) {
-            return Err(invalid_param(format!(
-                "substeps must be in [1, 64], got {}",
-                self.substeps
-            )));
-        }
+        check_stepping(self.dt, self.substeps)?;
         if !(0.0..=0.1).contains(&self.contact_distance) {
             return Err(invalid_param(format!(
                 "contact_distance must be in [0, 0.1] m, got {}",

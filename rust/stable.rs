@@ -14,13 +14,28 @@ use rapier3d::prelude::*;
 use rayon::prelude::*;
 
 use crate::error::{invalid_param, EngineError, Result};
-use crate::math::{from_sim, mat_to_sim, to_sim, Mat3, Vec3};
+use crate::math::{from_sim, mat_to_sim, pose_from_sim, to_sim, Mat3, Vec3};
 use crate::pose::{rzyx, yaw_free, zyx_angles, Equivalence, Pose};
 use crate::settle::{SettleMonitor, SettleParams};
 use crate::shape::RigidObject;
 
 /// Standard gravity, m/s².
 pub const GRAVITY: f64 = 9.81;
+
+/// The time step and solver substeps every simulation of the engine accepts; errors name them.
+pub(crate) fn check_stepping(dt: f64, substeps: usize) -> Result<()> {
+    if !(dt > 1e-5 && dt <= 0.05) {
+        return Err(invalid_param(format!(
+            "dt must be in (1e-5, 0.05] s, got {dt}"
+        )));
+    }
+    if !(1..=64).contains(&substeps) {
+        return Err(invalid_param(format!(
+            "substeps must be in [1, 64], got {substeps}"
+        )));
+    }
+    Ok(())
+}
 /// Half the side of the square ground slab, metres: room for any object up to 10 m to roll.
 const GROUND_HALF_WIDTH: f32 = 50.0;
 /// Half the thickness of the ground slab, metres; its top face is the plane z = 0.
@@ -96,14 +111,7 @@ impl StablePoseParams {
             (1..=360).contains(&self.n_roll),
             format!("n_roll must be in [1, 360], got {}", self.n_roll),
         )?;
-        check(
-            self.dt > 1e-5 && self.dt <= 0.05,
-            format!("dt must be in (1e-5, 0.05] s, got {}", self.dt),
-        )?;
-        check(
-            (1..=64).contains(&self.substeps),
-            format!("substeps must be in [1, 64], got {}", self.substeps),
-        )?;
+        check_stepping(self.dt, self.substeps)?;
         check(
             self.friction >= 0.0 && self.friction <= 10.0,
             format!("friction must be in [0, 10], got {}", self.friction),
@@ -363,21 +371,14 @@ fn simulate_drop(
         world.step();
         steps += 1;
         let rb = &world.bodies[body];
-        let pose = sim_pose(rb.position());
+        let pose = pose_from_sim(rb.position());
         let quiet = monitor.update(&pose, from_sim(rb.linvel()), from_sim(rb.angvel()));
         if quiet && steps > perturbed_steps {
             settled = true;
             break;
         }
     }
-    (sim_pose(world.bodies[body].position()), settled, steps)
-}
-
-/// A pose read back from the f32 simulation; the quaternion is renormalised in f64 so that the
-/// rotation matrices users get are orthonormal to f64 precision.
-fn sim_pose(p: &rapier3d::math::Pose) -> Pose {
-    let q = p.rotation.as_dquat().normalize();
-    Pose::new(Mat3::from_quat(q), from_sim(p.translation))
+    (pose_from_sim(world.bodies[body].position()), settled, steps)
 }
 
 /// Greedy grouping of settled drops into cosets, in drop order: a drop joins the first coset
