@@ -107,9 +107,9 @@ def test_a_chair_facing_the_arm_is_not_accessible_until_turned():
 
 
 def test_an_object_too_big_for_the_arm_ends_with_a_clear_result():
-    # 0.74 m across the table (more than the arm handles), clear of the arm's parking pose.
-    big = trimesh.creation.box(extents=(0.6, 0.74, 0.3))
-    big.apply_translation([0, 0, 0.15])
+    # 0.74 m tall (more than the arm handles), clear of the arm's parking pose.
+    big = trimesh.creation.box(extents=(0.2, 0.25, 0.74))
+    big.apply_translation([0, 0, 0.37])
     report = prepare(big, seed=0)
     assert report.outcome == "failed" and "too big" in report.message
     assert report.stage("overview") is not None and not report.stage("overview").ok

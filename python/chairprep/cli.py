@@ -152,13 +152,18 @@ def _cmd_evaluate(args) -> int:
                           executor=args.executor, workers=args.workers, ray_address=args.ray_address,
                           progress=progress)
     print(report.markdown(per_object=not args.summary_only))
+    _write_table_outputs(report, args)
+    return 0
+
+
+def _write_table_outputs(report, args) -> None:
+    """``--json`` and ``--markdown`` of a report with ``to_json`` and ``markdown`` (evaluate, trials)."""
     if args.json:
         Path(args.json).write_text(report.to_json(indent=2))
         print(f"wrote {args.json}")
     if args.markdown:
         Path(args.markdown).write_text(report.markdown() + "\n")
         print(f"wrote {args.markdown}")
-    return 0
 
 
 def _parse_rotation(args):
@@ -360,12 +365,7 @@ def _cmd_trials(args) -> int:
                             poses_per_non_chair=args.poses_per_non_chair, seed=args.seed,
                             names=args.objects, progress=lambda done, total, name: bar(done, total))
     print(report.markdown())
-    if args.json:
-        Path(args.json).write_text(report.to_json(indent=2))
-        print(f"wrote {args.json}")
-    if args.markdown:
-        Path(args.markdown).write_text(report.markdown() + "\n")
-        print(f"wrote {args.markdown}")
+    _write_table_outputs(report, args)
     return 0
 
 

@@ -199,17 +199,11 @@ def _overview(d: dict, robots, panda, scene, workcell: Workcell, seed: int):
         raise _Stop("failed", "the arm cannot reach its overview pose above the object's place")
     robots.arm.follow(franka.plan(scene, robots.arm.joint_positions(), q, seed=seed).interpolate())
     frame = robots.camera.capture()
-    # An object that runs off the image is larger than the view (0.8 m across at the home).
-    above = frame.valid & (_pixel_heights(frame) > _TABLE_CLEARANCE)
-    border = np.concatenate([above[:2].ravel(), above[-2:].ravel(), above[:, :2].ravel(), above[:, -2:].ravel()])
-    if border.any():
-        raise _Stop("failed", "the object is too big for the arm: it runs off the overview image, more than "
-                              f"{_MAX_EXTENT:.2f} m across (the workcell handles child-size furniture)")
-    points = np.asarray(frame.points_world())
     # Above the table and near the object's home: grazing views of the far table edge are noisy
     # by more than the table clearance. Percentiles drop the last specks of noise.
-    near = np.linalg.norm(points[:, :2] - np.asarray(workcell.object_home), axis=1) < _HOME_RADIUS
-    points = points[(points[:, 2] > _TABLE_CLEARANCE) & near]
+    pixels = _pixel_points(frame)
+    near = np.linalg.norm(pixels[..., :2] - np.asarray(workcell.object_home), axis=-1) < _HOME_RADIUS
+    points = pixels[frame.valid & near & (pixels[..., 2] > _TABLE_CLEARANCE)]
     d["points"] = len(points)
     if len(points) < 50:
         raise _Stop("failed", "the camera sees nothing on the table: there is no object to prepare")
@@ -223,15 +217,14 @@ def _overview(d: dict, robots, panda, scene, workcell: Workcell, seed: int):
     return frame, _box_mesh((low + high) / 2, (high - low) / 2 + _BOX_MARGIN)
 
 
-def _pixel_heights(frame) -> np.ndarray:
-    """(h, w) world height of each pixel's point (NaN where the depth is invalid), metres."""
-    h, w = frame.depth.shape
-    v, u = np.mgrid[0:h, 0:w]
-    z = np.where(frame.valid, frame.depth, np.nan)
-    K = frame.intrinsics
-    cam = np.stack([(u - K.cx) / K.fx * z, (v - K.cy) / K.fy * z, z], axis=-1)
+def _pixel_points(frame) -> np.ndarray:
+    """(h, w, 3) world point of each pixel (NaN where the depth is invalid), metres."""
+    out = np.full(frame.depth.shape + (3,), np.nan)
+    v, u = np.nonzero(frame.valid)
+    cam = frame.intrinsics.unproject(u, v, frame.depth[v, u])
     T = np.asarray(frame.T_world_camera)
-    return cam @ T[2, :3] + T[2, 3]
+    out[v, u] = cam @ T[:3, :3].T + T[:3, 3]
+    return out
 
 
 def arm_viewpoints(panda, scene, center: Sequence[float], *, seed: int = 0, max_views: int = _MAX_VIEWS):

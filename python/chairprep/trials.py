@@ -82,10 +82,13 @@ class TrialsReport:
 
     def markdown(self) -> str:
         s = self.summary()
+
+        def pct(x: float) -> str:
+            return f"{x:.1f}%" if math.isfinite(x) else "n/a"  # no chair trials: no rate
         lines = ["| Measure | chairprep (twin) | Paper (real robots) |", "|---|---|---|",
-                 f"| Classification ({s['trials']} trials) | {s['classification']:.1f}% | {PAPER['classification']:.1f}% |",
-                 f"| Preparation ({s['chair_trials']} chair trials) | {s['preparation']:.1f}% | {PAPER['preparation']:.1f}% |",
-                 f"| Seating ({s['chair_trials']} chair trials) | {s['seating']:.1f}% | {PAPER['seating']:.1f}% |",
+                 f"| Classification ({s['trials']} trials) | {pct(s['classification'])} | {PAPER['classification']:.1f}% |",
+                 f"| Preparation ({s['chair_trials']} chair trials) | {pct(s['preparation'])} | {PAPER['preparation']:.1f}% |",
+                 f"| Seating ({s['chair_trials']} chair trials) | {pct(s['seating'])} | {PAPER['seating']:.1f}% |",
                  "", f"Time per trial: mean {s['mean_seconds']:.1f} s, max {s['max_seconds']:.1f} s.", "",
                  "| Object | Label | Pose | Outcome | Classified | Prepared | Seated | Time (s) |",
                  "|---|---|---|---|---|---|---|---|"]
