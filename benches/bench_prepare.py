@@ -12,15 +12,22 @@ over the chair trials) next to the paper's numbers, every trial's outcome, and t
 every stage -- where the time goes. Targets: 100 % classification, 100 % preparation, seating at
 least 96.7 %, one trial under 60 s on 2 cores.
 
-With ``--calibration DIR`` the reference chairs of ``../shared/data/calibration`` are added; they
-are adult-size (0.8-1 m) and have no handles, so the workcell refuses them as too big for the
-arm: a clear result, counted as not classified and not prepared.
+With ``--calibration DIR`` the reference chairs of ``../shared/data/calibration`` (adult-size,
+0.8-1.3 m, no handles) are added, made into child-size chairs the workcell can take:
+:func:`chairprep.objects.fit_handles` scales each uniformly to 0.55 m tall in its annotated
+upright pose, turns it to face +x and fits four tagged grasp bars under its seat like the
+generated chairs'. They are written to a temporary dataset folder (the ``manifest.json`` format of
+:mod:`chairprep.datasets`: upright rotation the identity, the handles in the mesh frame) and run
+like the generated chairs, ``--poses-per-chair`` seeded poses each. A chair whose handles cannot
+be fitted (the message says why) appears as one failed trial, counted as not classified and not
+prepared.
 
 Run from the repository root (chairprep installed)::
 
     python benches/bench_prepare.py                          # 5 chair kinds x 2 poses + 4 non-chairs x 1
     python benches/bench_prepare.py --poses-per-chair 5 --poses-per-non-chair 2 --json /tmp/trials.json
     python benches/bench_prepare.py --kinds four_leg_chair stool --poses-per-chair 1
+    python benches/bench_prepare.py --kinds four_leg_chair --calibration ../shared/data/calibration
 """
 
 from __future__ import annotations
@@ -38,10 +45,51 @@ import numpy as np
 DEFAULT_NON_CHAIRS = ("stool", "box", "bucket", "table")
 
 
+def write_calibration_set(src, dst: Path):
+    """Child-size copies of the calibration chairs with fitted handles, as a dataset folder.
+
+    Returns ``(dataset or None, failures)``: the dataset loaded back (None if no chair could be
+    fitted) and a list of ``(name, message)`` for the chairs whose handles could not be fitted.
+    """
+    import json
+
+    from chairprep import datasets
+    from chairprep.errors import InputError
+    from chairprep.objects import fit_handles
+
+    entries, failures = [], []
+    (dst / "meshes").mkdir(parents=True, exist_ok=True)
+    for obj in datasets.load(src):
+        try:
+            mesh, handles = fit_handles(obj.load_mesh(), obj.upright_rotation)
+        except InputError as exc:
+            failures.append((obj.name, f"handles could not be fitted: {exc}"))
+            continue
+        fit = mesh.metadata["fit_handles"]
+        rel = f"meshes/{obj.name}.obj"
+        mesh.export(dst / rel, file_type="obj", include_normals=False, include_texture=False)
+        entries.append({
+            "name": obj.name, "mesh": rel, "label": "chair", "kind": "calibration",
+            "upright": {"rotation": np.eye(3).tolist(), "height": 0.0},
+            "handles": [{"rotation": h.pose[:3, :3].tolist(), "position": h.pose[:3, 3].tolist(),
+                         "size": h.size.tolist(), "tag_size": h.tag_size, "tag_id": h.tag_id} for h in handles],
+            "metadata": {"source": str(obj.mesh_path), "scale": fit["scale"], "seat_height": fit["seat_height"],
+                         "height": fit["height"], "mount_gaps": fit["mount_gaps"],
+                         "T_chair_from_file": np.asarray(fit["T_chair_from_file"]).tolist()},
+        })
+    if not entries:
+        return None, failures
+    manifest = {"format": datasets.FORMAT, "version": datasets.VERSION, "name": "calibration_child_size",
+                "description": f"{src}: scaled to child size, handles fitted by chairprep.objects.fit_handles",
+                "objects": entries}
+    (dst / "manifest.json").write_text(json.dumps(manifest, indent=1) + "\n", encoding="utf-8")
+    return datasets.load(dst), failures
+
+
 def main(argv=None) -> int:
     from chairprep import datasets
     from chairprep.objects.generate import KINDS
-    from chairprep.trials import TrialsReport, run_trials
+    from chairprep.trials import Trial, TrialsReport, run_trials
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--kinds", nargs="+", help="object kinds (default: every chair kind and %s)" % ", ".join(DEFAULT_NON_CHAIRS))
@@ -65,8 +113,13 @@ def main(argv=None) -> int:
                             seed=args.seed, progress=progress)
         trials = list(report.trials)
         if args.calibration:
-            cal = run_trials(args.calibration, poses_per_chair=1, seed=args.seed, progress=progress)
-            trials += cal.trials
+            cal_set, failures = write_calibration_set(args.calibration, Path(tmp) / "calibration")
+            if cal_set is not None:
+                cal = run_trials(cal_set, poses_per_chair=args.poses_per_chair, seed=args.seed, progress=progress)
+                trials += cal.trials
+            for name, message in failures:
+                trials.append(Trial(name=name, label="chair", pose_index=0, initial_rotation=np.eye(3), outcome="failed",
+                                    is_chair=None, prepared=False, seated=None, message=message, seconds=0.0))
     report = TrialsReport(trials=trials)
     print(report.markdown())
     stage_times = defaultdict(list)

@@ -494,3 +494,21 @@ def test_active_reconstruction_uses_the_table_it_is_given():
     chair = generate("four_leg_chair", 0)
     with pytest.raises(InputError, match="table"):
         active_reconstruction(chair.mesh, table_size=(0.2, 0.2, 0.05))
+
+
+def test_a_piece_seen_apart_from_the_model_is_dropped_for_imagination():
+    from chairprep.mesh import load_mesh
+    from chairprep.perception.active import _without_specks
+
+    body = trimesh.creation.box(extents=(0.3, 0.3, 0.3))
+    stray = trimesh.creation.box(extents=(0.1, 0.1, 0.1))  # 12 of 24 faces: no speck
+    stray.apply_translation([0.3, 0.0, 0.0])  # 10 cm from the body, 2% of 0.5 m is 1 cm
+    model, dropped = _without_specks(trimesh.util.concatenate([body, stray]))
+    assert dropped == 12 and len(model.faces) == 12
+    np.testing.assert_allclose(model.bounds, body.bounds)
+    load_mesh(model)  # one object now
+    # Parts that touch stay: one object already.
+    touching = trimesh.creation.box(extents=(0.1, 0.1, 0.1))
+    touching.apply_translation([0.2, 0.0, 0.0])
+    model, dropped = _without_specks(trimesh.util.concatenate([body, touching]))
+    assert dropped == 0 and len(model.faces) == 24

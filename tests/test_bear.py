@@ -345,3 +345,37 @@ def test_bad_input_is_rejected(chair, bear):
                          (good, {"center_of_mass": z})):
         with pytest.raises(InputError):
             _engine.simulate_body(prims, **{**call, **extra})
+
+
+def test_grips_press_a_hand_into_the_bear(bear):
+    # A hand of NAO is about 5 cm thick: a capsule of radius 2.5 cm about its hand point. Held
+    # there, it must touch the plush (hand point nearer than 2.5 cm to the surface) without
+    # reaching deep into it (no more than 1.5 cm), and the two hands must face each other.
+    surface = bear.to_trimesh()
+    grips = bear.grips()
+    assert len(grips) >= 2
+    d, w, h = bear.size
+    for x, y, z in grips:
+        assert y > 0
+        for p in ([x, y, z], [x, -y, z]):
+            closest, dist, _ = trimesh.proximity.closest_point(surface, [p])
+            inside = surface.contains([p])[0] if surface.is_watertight else False
+            assert not inside
+            assert 0.01 <= dist[0] <= 0.025, (p, dist[0])
+    # Its sides first, lowest first, no wider than 1 cm outside its box; the last at its head,
+    # higher and narrower.
+    assert grips[0][2] < grips[1][2] < grips[-1][2] and grips[-1][2] > 0.7 * h
+    assert all(g[1] <= w / 2 + 0.01 + 1e-12 for g in grips)
+    assert grips[-1][1] < w / 2 - 0.01
+
+
+def test_bear_let_go_three_centimetres_above_the_seat_is_seated(chair, bear):
+    # NAO may let go higher to keep its hands over an armrest: a 2 cm longer drop still ends
+    # with the bear seated, and it moved about the drop (well within the judge's 5 cm).
+    T = bear_release_pose(chair, SITTING, 0.0, bear)
+    T[2, 3] += 0.02
+    out = simulate_seating(chair, np.eye(4), bear, T, duration=3.0, seed=0)
+    j = judge_seating(out, chair, np.eye(4), 0.0)
+    assert j.seated, j.reasons
+    assert out.T_world_bear[2, 3] == pytest.approx(SEAT, abs=3e-3)
+    assert 0.02 < j.metrics["moved"] < 0.04

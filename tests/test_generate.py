@@ -25,12 +25,13 @@ SEEDS = (0, 1, 2)
 SIZE_SEEDS = range(12)
 
 # (x, y, z) ranges of the axis-aligned extents, metres, from the documented dimension ranges
-# (chairs: seat 0.26-0.36 plus a leaning back or rail overhang; height = seat + back).
+# (chairs: seat 0.26-0.36 plus a leaning back or rail overhang, an armchair's seat 0.26-0.32
+# between its 3-5 cm armrests; height = seat + back).
 EXTENTS = {
     "four_leg_chair": ((0.26, 0.48), (0.26, 0.36), (0.44, 0.67)),
     "block_chair": ((0.28, 0.42), (0.26, 0.36), (0.44, 0.67)),
     "sled_chair": ((0.26, 0.48), (0.26, 0.36), (0.44, 0.67)),
-    "armchair": ((0.26, 0.36), (0.26, 0.36), (0.44, 0.67)),
+    "armchair": ((0.26, 0.36), (0.32, 0.42), (0.44, 0.67)),
     "round_seat_chair": ((0.26, 0.42), (0.26, 0.36), (0.44, 0.67)),
     "stool": ((0.2, 0.36), (0.2, 0.36), (0.22, 0.35)),
     "bench": ((0.6, 0.9), (0.2, 0.35), (0.22, 0.32)),
@@ -387,12 +388,12 @@ def test_tags_face_outward_with_nothing_in_front_and_the_bars_are_reached_from_b
         a = h.tag_size / 2
         square = np.array([[0.0, 0.0], [-a, -a], [-a, a], [a, -a], [a, a]])
         # The tag (centre and corners, on the outer end face) sees out along the bar: nothing of
-        # the chair in front of it -- except in the block chair, whose bars hang in pockets
-        # (the block is solid under its seat: its tags are hidden from the side).
+        # the chair in front of it (the block chair's pockets open through its sides) -- except
+        # the block chair's back tag, which faces the back that runs down to the floor.
         end = np.column_stack([np.full(5, h.size[0] / 2 + 1e-6), square])
         origins = end @ h.pose[:3, :3].T + h.pose[:3, 3]
         hits = obj.mesh.ray.intersects_any(origins, np.tile(h.pose[:3, 0], (5, 1)))
-        assert hits.all() if kind == "block_chair" else not hits.any(), obj.name
+        assert hits.all() if (kind, h.tag_id) == ("block_chair", 2) else not hits.any(), obj.name
         # The bar's bottom face, where the fingers come from, is free below.
         bottom = np.column_stack([square, np.full(5, h.size[2] / 2 + 1e-6)])
         origins = bottom @ h.pose[:3, :3].T + h.pose[:3, 3]

@@ -263,3 +263,27 @@ def test_merge_rolling_validates_its_input():
         merge_rolling(result, mesh, tolerance=-1.0)
     with pytest.raises(InputError):
         merge_rolling(result, mesh, samples=1)
+
+
+def test_an_observed_resting_pose_is_kept_as_a_stable_pose():
+    from chairprep.imagination import with_observed_pose
+
+    box = trimesh.creation.box(extents=(0.3, 0.2, 0.1))
+    result = chairprep.imagine_stable_poses(box)
+    # Resting on a face: already among the drops' poses, nothing is added.
+    flat = Rotation.from_euler("x", 90, degrees=True).as_matrix()
+    same, index = with_observed_pose(result, box, flat)
+    assert same is result
+    assert abs(result[index].rotation.T[:, 2] @ flat.T[:, 2]) > np.cos(np.radians(10))
+    # Balanced on an edge (rolled 45 degrees about x): no drop ends there, so it is appended,
+    # resting on z = 0 with its centre (0.1 + 0.05) sin 45 above it (half-sides 0.1 and 0.05).
+    edge = Rotation.from_euler("x", 45, degrees=True).as_matrix()
+    added, index = with_observed_pose(result, box, edge)
+    assert index == len(result) and len(added) == len(result) + 1
+    pose = added[index]
+    np.testing.assert_allclose(pose.rotation, edge, atol=1e-12)
+    assert lowest_vertex_height(box, pose.rotation, pose.position) == pytest.approx(0.0, abs=1e-9)
+    assert pose.com_height == pytest.approx((0.1 + 0.05) * np.sqrt(0.5), abs=1e-6)
+    assert pose.count == 0 and pose.probability == 0.0
+    with pytest.raises(InputError):
+        with_observed_pose(result, box, np.full((3, 3), np.nan))

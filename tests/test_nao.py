@@ -49,6 +49,31 @@ def make_chair(seat_top: float = 0.25, back_sign: float = -1.0) -> trimesh.Trime
     return trimesh.util.concatenate(parts)
 
 
+def make_armchair(gap: float, arm_height: float, seat_top: float = 0.22, depth: float = 0.28) -> trimesh.Trimesh:
+    """A seat ``depth`` deep between two armrests ``gap`` apart (inner faces at y = +-gap/2), their
+    tops ``arm_height`` above the seat top (3 cm rails from the back to the front, on a front post),
+    a 0.3 m back at -x, four legs; front +x, centred on the origin."""
+    aw = 0.03
+    w = gap + 2 * aw
+    parts = [box((depth, w, 0.03), (0.0, 0.0, seat_top - 0.015)),
+             box((0.03, w, 0.30), (-depth / 2 + 0.015, 0.0, seat_top + 0.15))]
+    for sy in (-1, 1):
+        y = sy * (gap / 2 + aw / 2)
+        parts += [box((depth, aw, 0.03), (0.0, y, seat_top + arm_height - 0.015)),
+                  box((0.03, aw, arm_height), (depth / 2 - 0.015, y, seat_top + arm_height / 2))]
+    leg = seat_top - 0.03
+    parts += [box((0.03, 0.03, leg), (sx * (depth / 2 - 0.015), sy * (w / 2 - 0.015), leg / 2))
+              for sx in (-1, 1) for sy in (-1, 1)]
+    return trimesh.util.concatenate(parts)
+
+
+def _segment_box_distance(p0, p1, lo, hi, n: int = 200) -> float:
+    """Smallest distance from a segment to an axis-aligned box, by dense sampling (1 mm or finer
+    for the capsules here); 0 inside."""
+    t = np.linspace(0.0, 1.0, n)[:, None]
+    P = np.asarray(p0) + t * (np.asarray(p1) - np.asarray(p0))
+    return float(np.linalg.norm(np.maximum(0.0, np.maximum(lo - P, P - hi)), axis=1).min())
+
 
 @pytest.fixture(scope="module")
 def chair() -> trimesh.Trimesh:
@@ -542,3 +567,99 @@ def test_plan_approach_without_or_blocked_final_step():
         nao.path_is_valid(a.poses, [fp], TABLE, final_step_start=len(a.poses), chair_polygon=fp)
     with pytest.raises(InputError):
         nao.plan_approach(START, (0.27, 0.0, math.pi), np.zeros((3, 3)), [], TABLE)
+
+
+# ------------------------------------------------------------------------------------------------
+# Armchairs and the batched screening
+
+
+TEDDY = TeddyBear()   # 0.25 m: (0.192, 0.172, 0.25) m
+
+
+@pytest.mark.parametrize("gap", [0.30, 0.20])
+def test_seating_between_low_armrests(gap):
+    # Armrests 10 cm above the seat: NAO's hands (2.5 cm radius, 1 cm outside the bear's 17.2 cm)
+    # reach 12.1 cm from its centre line, so at 0.30 m they pass beside the armrests and at
+    # 0.20 m they must pass over them: either way the whole body, hands included, must be clear
+    # of the armrest boxes (checked here exactly, not with the planner's sampled chair).
+    seat, arm = 0.22, 0.10
+    chair = make_armchair(gap, arm, seat_top=seat)
+    plan = nao.plan_seating([0.0, 0.0, 0.30], 0.0, chair, TEDDY.size, bounds=TABLE)
+    assert plan.feasible, plan.reason
+    T = plan.T_world_bear
+    assert T[2, 3] - seat == pytest.approx(plan.posture["release_height"], abs=1e-9)
+    assert plan.posture["release_height"] in (0.01, 0.03)
+    # The bear's box sits between the armrests.
+    d, w, h = TEDDY.size
+    corners = np.array([[sx * d / 2, sy * w / 2, 0.0] for sx in (-1, 1) for sy in (-1, 1)]) @ T[:3, :3].T + T[:3, 3]
+    assert np.abs(corners[:, 1]).max() < gap / 2
+    # Each armrest: a rail from the back to the front and a post at the front, y from its inner
+    # face at +-gap/2 to 3 cm outside.
+    boxes = []
+    for y0 in (gap / 2, -gap / 2 - 0.03):
+        boxes.append((np.array([-0.14, y0, seat + arm - 0.03]), np.array([0.14, y0 + 0.03, seat + arm])))
+        boxes.append((np.array([0.11, y0, seat]), np.array([0.14, y0 + 0.03, seat + arm])))
+    for q in plan.trajectory:
+        caps = nao.NAO.collision_capsules(plan.stance, q[:3], q[3:8], q[8:13])
+        for c in caps:
+            for lo, hi in boxes:
+                assert _segment_box_distance(c.p0, c.p1, lo, hi) >= c.radius - 1e-3, c.name
+
+
+def test_seating_armchair_too_high_or_too_narrow():
+    # Armrests 14 cm above the seat and 20 cm apart: hands at the bear's sides, 12.1 cm out from
+    # its centre line, would have to pass over them, but they are at most 0.45 * 0.25 + 3 cm =
+    # 14.25 cm above the seat, their 2.5 cm radius below that.
+    armchair = make_armchair(0.20, 0.14)
+    plan = nao.plan_seating([0.0, 0.0, 0.30], 0.0, armchair, TEDDY.size, bounds=TABLE)
+    assert not plan.feasible
+    assert plan.reason.startswith(nao.REASON_BODY_COLLISION)
+    # Held by its head (20 cm up, 6.5 cm out), the bear goes in.
+    plan = nao.plan_seating([0.0, 0.0, 0.30], 0.0, armchair, TEDDY.size, bounds=TABLE, grips=TEDDY.grips())
+    assert plan.feasible, plan.reason
+    assert plan.posture["grip"] == pytest.approx(list(TEDDY.grips()[-1]))
+    # 16 cm apart: the 17.2 cm bear itself does not fit, however it is turned.
+    plan = nao.plan_seating([0.0, 0.0, 0.30], 0.0, make_armchair(0.16, 0.10), TEDDY.size, bounds=TABLE)
+    assert not plan.feasible
+    assert plan.reason.startswith(nao.REASON_BEAR_COLLISION)
+
+
+def test_seating_squares_the_bear_up_between_armrests():
+    # Turned by 10 deg, the bear's box spans 0.172 cos 10 + 0.192 sin 10 = 0.203 m across: not
+    # between armrests 0.20 m apart. NAO turns it back toward the chair's axis (the judge allows
+    # 60 deg from the sitting direction).
+    plan = nao.plan_seating([0.0, 0.0, 0.30], math.radians(10.0), make_armchair(0.20, 0.10), TEDDY.size, bounds=TABLE)
+    assert plan.feasible, plan.reason
+    yaw = math.atan2(plan.T_world_bear[1, 0], plan.T_world_bear[0, 0])
+    assert abs(math.degrees(yaw)) < 10.0 - 1.0
+    assert np.linalg.norm(plan.T_world_bear[:2, 3]) <= 0.05 + 0.03 + 1e-9
+    assert plan.stance[2] == pytest.approx(nao._wrap(yaw + math.pi))
+
+
+def test_batched_ik_matches_one_target_ik():
+    rng = np.random.default_rng(3)
+    for side, sy in (("L", 1.0), ("R", -1.0)):
+        P = rng.uniform([0.0, -0.08, -0.10], [0.20, 0.16, 0.20], (150, 3)) * [1.0, sy, 1.0]
+        palm = rng.normal(size=(150, 3))
+        palm /= np.linalg.norm(palm, axis=1, keepdims=True)
+        q, ok = nao.NAO._ik_batch(side, P, palm, 0.01)
+        assert 20 < ok.sum() < 150
+        for i in range(len(P)):
+            one = nao.NAO.arm_ik(side, P[i], palm_normal=palm[i])
+            assert (one is not None) == ok[i]
+            if one is not None:
+                np.testing.assert_allclose(q[i], one, atol=1e-9)
+
+
+def test_batched_capsule_check_matches_clearance(chair):
+    rng = np.random.default_rng(4)
+    c = nao._Chair(chair)
+    P0 = rng.uniform([-0.25, -0.25, 0.0], [0.25, 0.25, 0.6], (150, 4, 3))
+    P1 = P0 + rng.normal(scale=0.06, size=P0.shape)
+    radii = np.array([0.02, 0.03, 0.05, 0.06])
+    hit, part = c.capsules_hit(P0, P1, radii)
+    assert 10 < hit.sum() < 150
+    for i in range(len(P0)):
+        caps = [nao.Capsule(str(k), P0[i, k], P1[i, k], radii[k]) for k in range(4)]
+        assert hit[i] == (c.capsule_clearance(caps, exact_below=0.0)[0] < 0)
+        assert (part[i] >= 0) == hit[i]

@@ -126,3 +126,51 @@ def test_prepare_refuses_bad_arguments():
         prepare(generate("box", 0).mesh, rotation=np.full((3, 3), np.nan))
     assert set(OUTCOMES) >= {"seated", "not_a_chair", "not_seated", "not_accessible", "not_reoriented", "failed"}
     assert isinstance(PrepareReport(outcome="failed", message="x").to_json(), str)
+
+
+def test_a_scan_move_stopped_by_the_collision_reflex_retraces_its_path():
+    from chairprep.errors import RobotError
+    from chairprep.prepare import _move_or_retreat
+    from chairprep.robots.franka import JointPath
+
+    class StoppingArm:
+        """Stops at waypoint 7 of its first path, as a collision reflex would; then obeys."""
+
+        def __init__(self):
+            self.q, self.calls = np.zeros(7), []
+
+        def joint_positions(self):
+            return self.q.copy()
+
+        def follow(self, waypoints, holding=False):
+            self.calls.append(np.array(waypoints))
+            if len(self.calls) == 1:
+                self.q = np.array(waypoints[7])
+                raise RobotError("the arm collided (waypoint 7): the motion was stopped")
+            self.q = np.array(waypoints[-1])
+
+    path = JointPath(np.linspace(np.zeros(7), np.full(7, 0.5), 3))
+    arm = StoppingArm()
+    assert _move_or_retreat(arm, path) is False
+    back = arm.calls[1]
+    np.testing.assert_allclose(back, arm.calls[0][:8][::-1])  # the same way back, to the start
+    np.testing.assert_allclose(arm.q, np.zeros(7))
+    arm = StoppingArm()
+    arm.calls.append(None)  # this one does not stop
+    assert _move_or_retreat(arm, path) is True
+    np.testing.assert_allclose(arm.q, np.full(7, 0.5))
+
+
+def test_the_sitter_meets_a_decimated_model_of_one_piece():
+    from chairprep.mesh import load_mesh
+    from chairprep.prepare import _SITTING_FACES, _for_sitting
+
+    ball = trimesh.creation.icosphere(subdivisions=5, radius=0.2)  # 20480 faces
+    speck = trimesh.creation.icosphere(subdivisions=1, radius=0.01)
+    speck.apply_translation([0.4, 0.0, 0.0])
+    model = trimesh.util.concatenate([ball, speck])
+    out = _for_sitting(model)
+    assert len(out.faces) <= _SITTING_FACES
+    np.testing.assert_allclose(out.bounds, ball.bounds, atol=0.005)  # the ball, to within 5 mm
+    load_mesh(out)  # one object
+    assert len(model.faces) == 20480 + 80  # the model itself is left as it was

@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+import trimesh
 
 from chairprep.errors import InputError, RobotError
 from chairprep.objects.generate import generate
@@ -95,8 +96,19 @@ def test_pick_and_place_on_the_twin_turns_the_chair_upright(chair):
     np.testing.assert_allclose(twin.q, WC.arm_park, atol=1e-9)  # back at the parking pose
 
 
+def test_the_weight_is_a_moulding_of_the_wall_thickness_or_a_solid():
+    box = trimesh.creation.box(extents=(0.4, 0.3, 0.2))
+    # A moulding: area 2(0.12 + 0.08 + 0.06) m^2 = 0.52 m^2 of 1.5 mm walls at 950 kg/m^3.
+    assert SimulatedTwin(box, seed=0).object_mass == pytest.approx(0.52 * 0.0015 * 950.0, rel=1e-6)
+    assert SimulatedTwin(box, wall=None, density=500.0, seed=0).object_mass == pytest.approx(0.024 * 500.0, rel=1e-3)
+    # Walls thicker than half the smallest side: the solid is lighter, and wins.
+    assert SimulatedTwin(box, wall=0.1, density=500.0, seed=0).object_mass == pytest.approx(0.024 * 500.0, rel=1e-3)
+    with pytest.raises(InputError, match="wall"):
+        SimulatedTwin(box, wall=-1.0)
+
+
 def test_an_object_too_heavy_for_the_arm_trips_the_payload(chair):
-    twin = SimulatedTwin(chair.mesh, handles=chair.handles, rotation=UPSIDE_DOWN, density=3000.0, seed=0)
+    twin = SimulatedTwin(chair.mesh, handles=chair.handles, rotation=UPSIDE_DOWN, density=3000.0, wall=None, seed=0)
     assert twin.object_mass > franka.PAYLOAD
     move = _one_move(twin, chair, np.eye(3))
     with pytest.raises(RobotError, match="payload"):

@@ -22,7 +22,7 @@ from .errors import InputError
 from .mesh import Mesh, load_mesh
 from .poses import as_rotation, perceptible_difference, pose_matrix, rzyx, zyx_angles
 
-__all__ = ["StablePose", "StablePoseResult", "imagine_stable_poses", "merge_rolling"]
+__all__ = ["StablePose", "StablePoseResult", "imagine_stable_poses", "merge_rolling", "with_observed_pose"]
 
 
 @dataclass(frozen=True)
@@ -324,6 +324,55 @@ def _support_heights(points: np.ndarray, com: np.ndarray, ups: np.ndarray) -> np
     """Height of the centre of mass above the table for each object-frame up vector in ``ups``:
     ``max_v (c − v)·u`` over the hull points v (the object resting on its lowest point)."""
     return ((com - points) @ ups.T).max(axis=0)
+
+
+def with_observed_pose(result: StablePoseResult, mesh, rotation, *,
+                       tolerance: float = np.radians(10.0)) -> tuple[StablePoseResult, int]:
+    """Make sure a pose the object was *seen* resting in is among its stable poses.
+
+    An object at rest on the table is in a stable pose, whatever a model of it says: a model
+    from one scan lacks what the table hid (the lower sides of a cube chair seen from one side)
+    and may tip over in simulation from the very pose the real object stands in. When no pose of
+    ``result`` has the world's vertical within ``tolerance`` of the observed one (seen from the
+    object), the observed pose is appended, resting on z = 0, with no drops (count and
+    probabilities 0).
+
+    Parameters
+    ----------
+    result : StablePoseResult
+        Stable poses of ``mesh``.
+    mesh : Mesh or anything :func:`~chairprep.load_mesh` accepts
+        The same object.
+    rotation : (3, 3) array_like
+        The observed orientation, file frame to world.
+    tolerance : float
+        Radians.
+
+    Returns
+    -------
+    (StablePoseResult, int)
+        The poses (``result`` itself when one matches) and the index of the observed one.
+    """
+    if not isinstance(result, StablePoseResult):
+        raise InputError(f"result must be a StablePoseResult, got {type(result).__name__}")
+    R = as_rotation(rotation, "rotation")
+    tolerance = _positive("tolerance", tolerance, 0.0, np.pi)
+    if not isinstance(mesh, Mesh):
+        mesh = load_mesh(mesh)
+    up = R.T @ [0.0, 0.0, 1.0]
+    angles = [float(np.arccos(np.clip(up @ (p.rotation.T @ [0.0, 0.0, 1.0]), -1.0, 1.0))) for p in result]
+    if angles and min(angles) <= tolerance:
+        return result, int(np.argmin(angles))
+    T = mesh.T_file_from_canonical
+    points = (np.asarray(mesh.vertices) @ T[:3, :3].T + T[:3, 3]) @ R.T
+    com = R @ (T[:3, :3] @ mesh.mass_properties.center_of_mass + T[:3, 3])
+    lift = -float(points[:, 2].min())
+    _, pitch, roll = zyx_angles(R)
+    observed = StablePose(rotation=R, position=np.array([0.0, 0.0, lift]), representative_rotation=rzyx(0.0, pitch, roll),
+                          pitch=pitch, roll=roll, height=lift, com_height=float(com[2]) + lift, count=0,
+                          probability=0.0, uniform_probability=0.0)
+    return replace(result, poses=tuple(result.poses) + (observed,),
+                   params={**result.params, "observed_pose": len(result.poses)}), len(result.poses)
 
 
 def merge_rolling(result: StablePoseResult, mesh, *, tolerance: float | None = None,

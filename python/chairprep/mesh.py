@@ -779,11 +779,13 @@ def _is_closed(mesh: trimesh.Trimesh) -> bool:
     return not bool(_unbalanced_faces(mesh.faces).any())
 
 
-def _check_single_object(mesh: trimesh.Trimesh, largest: float) -> list[str]:
+def _object_groups(mesh: trimesh.Trimesh, largest: float) -> tuple[list[np.ndarray], np.ndarray, float]:
+    """The mesh's parts (face indices), the group each belongs to (parts closer than the link
+    threshold, 2% of ``largest``, form one object) and that threshold, metres."""
     parts = _face_components(mesh)
-    if len(parts) == 1:
-        return []
     threshold = _LINK_FRACTION * largest
+    if len(parts) == 1:
+        return parts, np.zeros(1, dtype=np.int64), threshold
     # Sample spacing a quarter of the threshold: a sampled distance overestimates the surface
     # distance by well under the threshold, so parts that touch are always linked.
     spacing = threshold / 4.0
@@ -815,10 +817,17 @@ def _check_single_object(mesh: trimesh.Trimesh, largest: float) -> list[str]:
         graph = coo_matrix((np.ones(len(links)), (rows, cols)), shape=(n, n))
     else:
         graph = coo_matrix((n, n))
-    n_groups, labels = connected_components(graph, directed=False)
+    return parts, connected_components(graph, directed=False)[1], threshold
+
+
+def _check_single_object(mesh: trimesh.Trimesh, largest: float) -> list[str]:
+    parts, labels, threshold = _object_groups(mesh, largest)
+    n, n_groups = len(parts), int(labels.max()) + 1
+    if n == 1:
+        return []
     if n_groups == 1:
         return [f"merged {n} touching parts into one rigid object"]
-
+    vertices, faces = mesh.vertices, mesh.faces
     groups = []
     for g in range(n_groups):
         members = np.nonzero(labels == g)[0]

@@ -59,22 +59,38 @@ _VIEW_RADII = (0.55, 0.45)
 # edge hides them); the higher rings see the top and the seat.
 _VIEW_ELEVATIONS = np.radians([15.0, 30.0, 50.0, 70.0])
 _VIEWS_PER_RING = (4, 3, 2, 1)
+# Each ring looks at the object's centre lowered to this fraction of its height: aimed at the
+# centre, the low ring's image of a tall object (a 0.64 m cube chair) ended 18 cm above the table
+# on its near side, and the model had no lower sides.
+_VIEW_AIM = (0.5, 1.0, 1.0, 1.0)
 _VIEW_AZIMUTHS = 12
 _MIN_VIEWS = 6
 _MAX_VIEWS = 10
-# The overview pose: the camera this far (m) from a point 0.2 m above the object's home, on
-# the arm's side, this high (rad) -- reachable and seeing the whole home area from above.
-_OVERVIEW_RADIUS = 0.8
+# The overview: the camera this far (m) from a point 0.2 m above the object's home, on the arm's
+# side at this elevation, for the first image and for the looks where the object ran off it
+# (closer: those look steeply down, and the arm reaches them only from nearer).
 _OVERVIEW_ELEVATION = math.radians(70.0)
+_OVERVIEW_RADII = (0.8, 0.7)
 _TABLE_CLEARANCE = 0.015  # m: overview points below this are the table
-_HOME_RADIUS = 0.45  # m around the object's home where the object is looked for
-_BOX_MARGIN = 0.05  # m grown around the object's box seen in the overview (its unseen far side)
+# m around the object's home where the object is looked for: the corners of the largest object
+# the arm handles (0.70 m square) are 0.495 m out.
+_HOME_RADIUS = 0.5
+_EDGE_BAND = 0.03  # m inside the table's edges where object points may be
+_SEEN_CELL = 0.01  # m: grid of the object points the scan keeps clear of
+# m between the arm and what the scan has seen of the object (or the model of it): more than
+# the sensor's noise and the 1 cm grid, for what no view has seen yet.
+_SCAN_MARGIN = 0.03
 _MAX_EXTENT = 0.70  # m: larger objects are beyond the arm (and not child-size: those are up to 0.65 m)
 # Accessibility: planar rotations (steps) and shifts (m) of the functional pose that are tried.
 _ACCESS_YAWS = 12
 _ACCESS_SHIFTS = ((0.0, 0.0), (0.06, 0.0), (0.0, 0.06), (0.0, -0.06))
 _ACCESS_MAX_TURN = math.radians(90.0)  # sitting directions tried: within this of facing NAO's side
 _ACCESS_SITTING_POSES = 3  # the best-ranked sitting poses tried
+_SITTING_FACES = 4000  # triangles of the model the imagined sitter meets (see _for_sitting)
+_MIN_TURN_DPCP = math.radians(60.0)  # a turn shows what the table hid: its up direction moves this far
+_LOOK_VIEWS = 3  # views of the tags between two moves (the lowest ring's, which see under a seat)
+_MAX_MOVES = 4  # pick-and-place moves of one turn or reorientation, re-planned after each look
+_STANDING_ANGLE = math.radians(10.0)  # up directions this close: the object already stands functional
 
 
 @dataclass
@@ -181,40 +197,154 @@ class _Stop(Exception):
 # --------------------------------------------------------------------------------------------
 
 
-def _box_mesh(center, half) -> trimesh.Trimesh:
-    return trimesh.creation.box(extents=2 * np.asarray(half), transform=trimesh.transformations.translation_matrix(center))
+def _object_pixels(frame, workcell: Workcell) -> tuple[np.ndarray, np.ndarray]:
+    """World point of every pixel (h, w, 3) and the mask of those that may be the object: above
+    the table, near the object's home, inside the table's edges.
+
+    Grazing views of the far table edge are noisy by more than the table clearance, hence the
+    radius around home and the band along the table's edges."""
+    pixels = _pixel_points(frame)
+    near = np.linalg.norm(pixels[..., :2] - np.asarray(workcell.object_home), axis=-1) < _HOME_RADIUS
+    # Pixels across the table's edge mix the edge with what lies beyond: they are not the object.
+    inside = np.all(np.abs(pixels[..., :2]) < np.asarray(workcell.table_size[:2]) / 2 - _EDGE_BAND, axis=-1)
+    return pixels, frame.valid & near & inside & (pixels[..., 2] > _TABLE_CLEARANCE)
 
 
-def _overview(d: dict, robots, panda, scene, workcell: Workcell, seed: int):
-    """One depth image from high above the arm's side of the object's home: the object's
-    bounding box (grown by a margin, down to the table) for the scan to keep clear of."""
+def _seen_points(frame, workcell: Workcell) -> np.ndarray:
+    """(n, 3) world points of what one depth image shows of the object (:func:`_object_pixels`),
+    on a 1 cm grid, without isolated specks (fewer than 3 points in a cell): specks of noise
+    would stretch a convex hull."""
+    pixels, mask = _object_pixels(frame, workcell)
+    points = pixels[mask]
+    if len(points) == 0:
+        return points.reshape(0, 3)
+    cells, inverse, counts = np.unique(np.floor(points / _SEEN_CELL).astype(np.int64), axis=0,
+                                       return_inverse=True, return_counts=True)
+    sums = np.zeros((len(cells), 3))
+    np.add.at(sums, inverse.ravel(), points)
+    keep = counts >= 3
+    return sums[keep] / counts[keep, None]
+
+
+def _runs_off(frame, workcell: Workcell) -> list[np.ndarray]:
+    """Where the object runs off the image: for each image border that at least 20 of its
+    pixels touch (within 4 pixels), their mean world point."""
+    pixels, mask = _object_pixels(frame, workcell)
+    h, w = mask.shape
+    out = []
+    bands = [(slice(0, 4), slice(None)), (slice(h - 4, h), slice(None)), (slice(None), slice(0, 4)),
+             (slice(None), slice(w - 4, w))]
+    for rows, cols in bands:
+        m = mask[rows, cols]
+        if m.sum() >= 20:
+            out.append(pixels[rows, cols][m].mean(axis=0))
+    return out
+
+
+def _hull(points: np.ndarray, shadows: bool) -> trimesh.Trimesh:
+    if shadows:
+        low = points.copy()
+        low[:, 2] = 0.0
+        points = np.vstack([points, low])
+    return trimesh.convex.convex_hull(points)
+
+
+class _Surroundings:
+    """What the arm keeps clear of while it scans an object it does not know yet: ``obstacles``
+    (meshes, world) and the convex hull of the object points seen so far and of their shadows
+    on the table (what was seen and everything under it, hidden by it: possibly the object),
+    ``margin`` away. Every image adds its points (:func:`_seen_points`).
+
+    Where a grown hull takes in the arm's own configuration (it got there without touching
+    anything: the shadow of a table top takes in the arm's shoulder beside it), a move out is
+    planned around the hull without shadows, and failing that around the hull it got there by
+    (never around nothing)."""
+
+    def __init__(self, panda, workcell: Workcell, obstacles: list, points, margin: float):
+        self.panda, self.workcell, self.obstacles, self.margin = panda, workcell, list(obstacles), margin
+        self.points = None
+        self.fallbacks = 0
+        self._scenes: list = []
+        self.scene = self._scene(None, True)
+        if points is not None:
+            self.add(points)
+
+    def _scene(self, points, shadows: bool):
+        from .robots import franka
+
+        hull = [_hull(points, shadows)] if points is not None and len(points) >= 4 else []
+        return franka.CollisionScene(self.panda, table_size=tuple(self.workcell.table_size),
+                                     obstacles=self.obstacles + hull, margin=self.margin)
+
+    def add(self, points: np.ndarray) -> None:
+        if len(points) == 0:
+            return
+        previous = self.points
+        self.points = points if self.points is None else np.unique(np.vstack([self.points, points]).round(3), axis=0)
+        _check_extent(self.points)
+        self._scenes = [self.scene] if previous is not None else []
+        self.scene = self._scene(self.points, True)
+
+    def plan(self, q_now: np.ndarray, q_goal: np.ndarray, seed: int):
+        from .robots import franka
+
+        for k, scene in enumerate([self.scene] + ([self._scene(self.points, False)] if self.points is not None else [])
+                                  + self._scenes):
+            if scene.is_valid(q_now):
+                self.fallbacks += k > 0
+                return franka.plan(scene, q_now, q_goal, seed=seed)
+        return franka.plan(self.scene, q_now, q_goal, seed=seed)  # raises: says what the start touches
+
+
+def _overview(d: dict, robots, panda, workcell: Workcell, seed: int):
+    """Depth images from high above the arm's side of the object's home: one looking at home,
+    then one more wherever the object runs off that image (a table top wider than the view, a
+    chair lying along the table toward the arm). Returns (frames, _Surroundings of what they
+    show)."""
     from .perception.camera import look_at
     from .robots import franka
 
     home = np.array([workcell.object_home[0], workcell.object_home[1], 0.2])
-    eye = home + _OVERVIEW_RADIUS * np.array([-math.cos(_OVERVIEW_ELEVATION), 0.0, math.sin(_OVERVIEW_ELEVATION)])
-    T = look_at(eye, home)
-    q = panda.ik_camera(T, franka.HOME, seed=seed)
-    if q is None or not scene.is_valid(q):
-        raise _Stop("failed", "the arm cannot reach its overview pose above the object's place")
-    robots.arm.follow(franka.plan(scene, robots.arm.joint_positions(), q, seed=seed).interpolate())
-    frame = robots.camera.capture()
-    # Above the table and near the object's home: grazing views of the far table edge are noisy
-    # by more than the table clearance. Percentiles drop the last specks of noise.
-    pixels = _pixel_points(frame)
-    near = np.linalg.norm(pixels[..., :2] - np.asarray(workcell.object_home), axis=-1) < _HOME_RADIUS
-    points = pixels[frame.valid & near & (pixels[..., 2] > _TABLE_CLEARANCE)]
-    d["points"] = len(points)
-    if len(points) < 50:
+    around = _Surroundings(panda, workcell, [], None, _SCAN_MARGIN)
+    frames, targets, missed = [], [home], 0
+    while targets:
+        target = targets.pop(0)
+        radius = _OVERVIEW_RADII[0 if not frames else 1]
+        eye = home + radius * np.array([-math.cos(_OVERVIEW_ELEVATION), 0.0, math.sin(_OVERVIEW_ELEVATION)])
+        q = panda.ik_camera(look_at(eye, target), franka.HOME, seed=seed)
+        if q is None or not around.scene.is_valid(q):
+            if not frames:
+                raise _Stop("failed", "the arm cannot reach its overview pose above the object's place")
+            missed += 1
+            continue
+        if not _move_or_retreat(robots.arm, around.plan(robots.arm.joint_positions(), q, seed)):
+            if not frames:
+                raise _Stop("failed", "the arm was stopped on its way to the overview pose above the object")
+            missed += 1
+            continue
+        frames.append(robots.camera.capture())
+        around.add(_seen_points(frames[-1], workcell))
+        if len(frames) == 1:
+            targets = _runs_off(frames[0], workcell)
+    points = around.points
+    d.update(images=len(frames), missed_looks=missed, points=0 if points is None else len(points))
+    if points is None or len(points) < 20:
         raise _Stop("failed", "the camera sees nothing on the table: there is no object to prepare")
-    low, high = np.percentile(points, 0.2, axis=0), np.percentile(points, 99.8, axis=0)
-    low[2] = 0.0
-    d["object_box"] = [low.tolist(), high.tolist()]
-    extent = float(np.max(high - low))
+    d["object_box"] = [points.min(axis=0).tolist(), points.max(axis=0).tolist()]
+    return frames, around
+
+
+def _check_extent(points: np.ndarray) -> None:
+    # The sides of the smallest rectangle around the footprint, not of the world-aligned box: a
+    # chair lying diagonally is no bigger than one lying straight.
+    if len(points) >= 3:
+        _, sides = trimesh.bounds.oriented_bounds_2D(points[:, :2])
+    else:
+        sides = np.ptp(points[:, :2], axis=0)
+    extent = float(max(np.max(sides), points[:, 2].max()))
     if extent > _MAX_EXTENT:
         raise _Stop("failed", f"the object is too big for the arm: it is {extent:.2f} m across, the workcell "
                               f"handles objects up to {_MAX_EXTENT:.2f} m (child-size furniture)")
-    return frame, _box_mesh((low + high) / 2, (high - low) / 2 + _BOX_MARGIN)
 
 
 def _pixel_points(frame) -> np.ndarray:
@@ -230,8 +360,9 @@ def _pixel_points(frame) -> np.ndarray:
 def arm_viewpoints(panda, scene, center: Sequence[float], *, seed: int = 0, max_views: int = _MAX_VIEWS):
     """Scan viewpoints around ``center`` that the arm reaches without collision.
 
-    Candidates are rings at 0.55 m and 0.45 m from the centre, at 15, 30, 50 and 70 degrees
-    elevation, 12 azimuths each, every view in four rolls about its optical axis; a view is kept
+    Candidates are rings at 0.55 m and 0.45 m from the centre (the lowest ring from the centre
+    lowered to half its height, so that its images reach the table), at 15, 30, 50 and 70
+    degrees elevation, 12 azimuths each, every view in four rolls about its optical axis; a view is kept
     when :meth:`Panda.ik_camera` solves it and the configuration is valid in ``scene``. At most
     one view per ring position is kept (the first radius and roll that works), then 4, 3, 2 and 1
     views per ring from the lowest up (spread over azimuth; a ring short of views passes its
@@ -246,16 +377,17 @@ def arm_viewpoints(panda, scene, center: Sequence[float], *, seed: int = 0, max_
     from .robots import franka
 
     found = []
-    for el in _VIEW_ELEVATIONS:
+    for el, aim in zip(_VIEW_ELEVATIONS, _VIEW_AIM):
+        aimed = (center[0], center[1], center[2] * aim)
         for k in range(_VIEW_AZIMUTHS):
             az = 2 * math.pi * k / _VIEW_AZIMUTHS
             for r in _VIEW_RADII:
-                T = scan_viewpoints(center, r, [el], [1], azimuth_offset=0.0)[0]
+                T = scan_viewpoints(aimed, r, [el], [1], azimuth_offset=0.0)[0]
                 # scan_viewpoints puts ring k's first camera at azimuth 0; turn it to az.
                 Rz = np.eye(4)
                 Rz[:2, :2] = [[math.cos(az), -math.sin(az)], [math.sin(az), math.cos(az)]]
                 c = np.eye(4)
-                c[:3, 3] = center
+                c[:3, 3] = aimed
                 T = c @ Rz @ np.linalg.inv(c) @ T
                 q = None
                 # Out of reach for the wrist whatever the roll: skip the IK (most candidates on
@@ -292,26 +424,61 @@ def arm_viewpoints(panda, scene, center: Sequence[float], *, seed: int = 0, max_
     return [(T, q) for _, _, T, q in chosen]
 
 
-def _scan(robots, panda, scene, center, seed: int, details: dict, workcell: Workcell) -> list:
-    from .robots import franka
+def _move_or_retreat(arm, path) -> bool:
+    """Follow a scanning path; when the arm is stopped on the way (a Franka's collision reflex:
+    it touched what no image had shown yet), retrace to where it started and say False.
 
-    views = arm_viewpoints(panda, scene, center, seed=seed)
+    Scanning moves slowly through space next to an object it does not know yet; a touch there is
+    an expected event a real cell recovers from, and the view is given up, not the run."""
+    waypoints = path.interpolate()
+    try:
+        arm.follow(waypoints)
+        return True
+    except RobotError:
+        q = arm.joint_positions()
+        k = int(np.argmin(np.abs(waypoints - q).max(axis=1)))
+        if np.abs(waypoints[k] - q).max() > 0.05:
+            raise  # stopped off its path: nothing known to retrace
+        if k > 0:
+            arm.follow(waypoints[:k + 1][::-1])
+        return False
+
+
+def _scan(robots, panda, workcell: Workcell, around: _Surroundings, center, seed: int, details: dict, *,
+          max_views: int = _MAX_VIEWS, min_views: int = _MIN_VIEWS) -> list:
+    """Move the wrist camera through the arm's scan viewpoints and capture a depth image at each,
+    keeping clear of ``around``, which every image grows: a view from one side shows what the
+    first look missed (a chair's far legs, a part hidden under an overhang) before the arm moves
+    round to it. A viewpoint that the grown hull now blocks is skipped, and so is one whose
+    motion the arm's collision reflex stopped (:func:`_move_or_retreat`)."""
+    views = arm_viewpoints(panda, around.scene, center, seed=seed, max_views=max_views)
     details["views"] = len(views)
-    if len(views) < _MIN_VIEWS:
+    if len(views) < min_views:
         raise _Stop("failed", f"the arm reaches only {len(views)} scan viewpoints around the object "
-                              f"(at least {_MIN_VIEWS} are needed): it is too far from the arm")
-    frames, plan_time = [], 0.0
-    for T_view, q_view in views:
+                              f"(at least {min_views} are needed): it is too far from the arm")
+    frames, plan_time, skipped, stopped = [], 0.0, 0, 0
+    for T_view, q_view in views + [(None, np.asarray(workcell.arm_park, dtype=np.float64))]:
+        if T_view is not None and not around.scene.is_valid(q_view):
+            skipped += 1
+            continue
         t = time.perf_counter()
-        path = franka.plan(scene, robots.arm.joint_positions(), q_view, seed=seed)
+        path = around.plan(robots.arm.joint_positions(), q_view, seed)
         plan_time += time.perf_counter() - t
-        robots.arm.follow(path.interpolate())
-        frames.append(robots.camera.capture())
-    t = time.perf_counter()
-    home = franka.plan(scene, robots.arm.joint_positions(), workcell.arm_park, seed=seed)
-    plan_time += time.perf_counter() - t
-    robots.arm.follow(home.interpolate())
-    details["planning_seconds"] = plan_time
+        if T_view is None:
+            robots.arm.follow(path.interpolate())
+        elif not _move_or_retreat(robots.arm, path):
+            stopped += 1
+            continue
+        if T_view is not None:
+            frames.append(robots.camera.capture())
+            around.add(_seen_points(frames[-1], workcell))
+    details.update(planning_seconds=plan_time, skipped_views=skipped, stopped_views=stopped,
+                   fallback_moves=around.fallbacks)
+    if around.points is not None:
+        details["object_box"] = [around.points.min(axis=0).tolist(), around.points.max(axis=0).tolist()]
+    if len(frames) < min_views:
+        raise _Stop("failed", f"the arm reached only {len(frames)} scan viewpoints clear of the object "
+                              f"(at least {min_views} are needed)")
     return frames
 
 
@@ -442,19 +609,19 @@ def prepare(
 def _loop(run, robots, workcell: Workcell, bear, seed: int, imagine_kwargs: dict, report: PrepareReport, twin) -> None:
     from . import sitting
     from .perception.active import _without_specks, complete_model, next_view_pose, tag_transform
+    from .poses import perceptible_difference
     from .perception.reconstruction import reconstruct
     from .robots import franka, manipulation
 
     panda = franka.Panda(workcell.arm_base)
-    free_scene = franka.CollisionScene(panda, table_size=tuple(workcell.table_size))
 
     # 0. A first look from above: where the object is and how big, so the scan can keep clear of it.
-    overview, box = run("overview", lambda d: _overview(d, robots, panda, free_scene, workcell, seed))
-    scan_scene = franka.CollisionScene(panda, table_size=tuple(workcell.table_size), obstacles=[box])
-    center = tuple(np.asarray(box.bounds).mean(axis=0))
+    overview, around = run("overview", lambda d: _overview(d, robots, panda, workcell, seed))
+    seen = around.points
+    center = tuple((seen.min(axis=0) + seen.max(axis=0)) / 2 * [1, 1, 0] + [0, 0, seen[:, 2].max() / 2])
 
     # 1-2. Scan and reconstruct the object as it lies: the incomplete model (model frame = world 1).
-    frames1 = [overview] + run("scan_1", lambda d: _scan(robots, panda, scan_scene, center, seed, d, workcell))
+    frames1 = overview + run("scan_1", lambda d: _scan(robots, panda, workcell, around, center, seed, d))
     initial = run("reconstruct_1", lambda d: _reconstruct(d, reconstruct, frames1, seed))
     detections1 = robots.tracker.detect(frames1)
     report.artifacts.update(frames_1=tuple(frames1), incomplete_model=initial.mesh)
@@ -475,16 +642,31 @@ def _loop(run, robots, workcell: Workcell, bear, seed: int, imagine_kwargs: dict
     def turn(d):
         d["handles_seen"] = sorted(handles1)
         grasps = manipulation.handle_grasps(handles1)
-        R_s = np.asarray(stable1[index1].rotation)
-        targets = [manipulation.resting_pose(model1.vertices, R_s, workcell.object_home, 2 * math.pi * k / 8)
-                   for k in range(8)]
-        moves = manipulation.plan_regrasp(panda, model1, np.eye(4), targets,
-                                          [p.rotation for p in stable1], grasps, workcell=workcell, seed=seed)
+        # The pose that shows most of what the table hid, however many moves it takes; should the
+        # arm not get it there, any other that turns the hidden side at least partly toward the
+        # cameras, the most revealing first.
+        d_pcp = [perceptible_difference(np.eye(3), p.rotation) for p in stable1]
+        others = sorted((i for i in range(len(stable1)) if i != index1 and d_pcp[i] >= _MIN_TURN_DPCP),
+                        key=lambda i: -d_pcp[i])
+        rotations = [p.rotation for p in stable1]
+        for attempt, poses in enumerate(([index1], others)):
+            targets = [manipulation.resting_pose(model1.vertices, np.asarray(stable1[i].rotation),
+                                                 workcell.object_home, 2 * math.pi * k / 8)
+                       for i in poses for k in range(8)]
+
+            def plan_from(T, targets=targets):
+                return manipulation.plan_regrasp(panda, model1, T, targets, rotations, grasps, workcell=workcell,
+                                                 seed=seed)
+            try:
+                moves = plan_from(np.eye(4))
+                break
+            except PlanningError:
+                if attempt == 1 or not others:
+                    raise
         d["moves"] = len(moves)
-        for m in moves:
-            info = manipulation.execute_pick_place(robots.arm, panda, model1, m, workcell=workcell, seed=seed)
-            d.setdefault("grasped_handles", []).append(info["handle"])
-        return moves[-1].T_to if moves else np.eye(4)
+        if moves:
+            d["target_pose"] = poses[moves[-1].to_node // 8]
+        return _run_moves(robots, panda, model1, moves, plan_from, detections1, workcell, seed, d)
     try:
         T_commanded = run("turn", turn)
         turned = True
@@ -500,10 +682,9 @@ def _loop(run, robots, workcell: Workcell, bear, seed: int, imagine_kwargs: dict
     if turned:
         moved = model1.copy()
         moved.apply_transform(T_commanded)
-        scene2 = franka.CollisionScene(panda, table_size=tuple(workcell.table_size), obstacles=[moved],
-                                       margin=0.03)
         center2 = tuple(np.asarray(moved.bounds).mean(axis=0))
-        frames2 = run("scan_2", lambda d: _scan(robots, panda, scene2, center2, seed, d, workcell))
+        frames2 = run("scan_2", lambda d: _scan(robots, panda, workcell, _Surroundings(panda, workcell, [moved], None, _SCAN_MARGIN),
+                                                center2, seed, d))
         second = run("reconstruct_2", lambda d: _reconstruct(d, reconstruct, frames2, seed))
 
         def fuse(d):
@@ -532,7 +713,11 @@ def _loop(run, robots, workcell: Workcell, bear, seed: int, imagine_kwargs: dict
             # A reconstruction is open where no camera saw; load_mesh says so and fills it with
             # voxels. Expected: recorded in the report, not re-issued.
             warnings.simplefilter("always")
-            result = sitting.imagine(model, seed=seed, **imagine_kwargs)
+            # The object rests as it was last seen: that pose is stable, whatever the model
+            # (open where no camera looked) does in simulation.
+            options = {"collider": "mesh", **imagine_kwargs}
+            result = sitting.imagine(_for_sitting(model) if options["collider"] == "mesh" else model, seed=seed,
+                                     observed_rotation=T_world_model[:3, :3], **options)
         d["load_warnings"] = [str(w.message) for w in caught]
         d.update(is_chair=result.is_chair, functional_index=result.functional_index,
                  n_sitting_poses=len(result.sitting_poses),
@@ -554,10 +739,13 @@ def _loop(run, robots, workcell: Workcell, bear, seed: int, imagine_kwargs: dict
     # 8. Reorient the chair into it.
     def reorient(d):
         d["moves"] = len(plan["moves"])
-        for m in plan["moves"]:
-            info = manipulation.execute_pick_place(robots.arm, panda, model, m, workcell=workcell, seed=seed)
-            d.setdefault("grasped_handles", []).append(info["handle"])
-            d.setdefault("descents", []).append(info["descent"])
+        grasps = manipulation.handle_grasps(handles)
+        rotations = [p.rotation for p in imagination.stable_poses]
+
+        def plan_from(T):
+            return manipulation.plan_regrasp(panda, model, T, [plan["T_world_model"]], rotations, grasps,
+                                             workcell=workcell, seed=seed)
+        _run_moves(robots, panda, model, plan["moves"], plan_from, detections1, workcell, seed, d)
     try:
         run("reorient", reorient)
     except _Stop as stop:
@@ -593,6 +781,58 @@ def _loop(run, robots, workcell: Workcell, bear, seed: int, imagine_kwargs: dict
         report.message = "the chair was prepared, but the bear did not stay seated: " + "; ".join(verdict.reasons)
 
 
+def _run_moves(robots, panda, model: trimesh.Trimesh, moves: list, plan_from, detections_ref, workcell: Workcell,
+               seed: int, d: dict) -> np.ndarray:
+    """Run pick-and-place moves of ``model`` (frame: world of the first scan); returns the pose
+    the last one commanded.
+
+    After a put-down that another move follows, the arm looks at the object's tags again and
+    re-plans the rest (``plan_from(T_world_model)``) from where the object came to rest: physics
+    settles an object put down in an intermediate pose a little away from the commanded pose,
+    and a grasp planned on the commanded pose closes on nothing."""
+    from .perception.active import tag_transform
+    from .robots import manipulation
+
+    done, T = 0, np.eye(4) if not moves else moves[0].T_from
+    while moves:
+        move = moves[0]
+        info = manipulation.execute_pick_place(robots.arm, panda, model, move, workcell=workcell, seed=seed)
+        d.setdefault("grasped_handles", []).append(info["handle"])
+        d.setdefault("descents", []).append(info["descent"])
+        done += 1
+        T = move.T_to
+        if len(moves) == 1:
+            break
+        moved = model.copy()
+        moved.apply_transform(T)
+        look: dict = {}
+        frames = _scan(robots, panda, workcell, _Surroundings(panda, workcell, [moved], None, _SCAN_MARGIN),
+                       tuple(np.asarray(moved.bounds).mean(axis=0)), seed, look, max_views=_LOOK_VIEWS, min_views=1)
+        seen = tag_transform(detections_ref, robots.tracker.detect(frames))
+        d.setdefault("looks", []).append(None if seen is None else _pose_error(seen, T))
+        if seen is not None:
+            T = seen
+        if done >= _MAX_MOVES:
+            raise PlanningError(f"the object is not in its target pose after {done} moves")
+        moves = plan_from(T)
+    return T
+
+
+def _for_sitting(model: trimesh.Trimesh) -> trimesh.Trimesh:
+    """The model as the imagined sitter meets it: its triangles, decimated to
+    ``_SITTING_FACES`` (without the specks and strays decimation leaves).
+
+    The convex pieces the engine makes of an open, noisy reconstruction bridge gaps a person sits
+    in (measured on the demo's four-leg chair and a round-seat chair: 2 correct sittings in the
+    best orientation on the pieces, 6 on the triangles, as on the true meshes; a stool stays at
+    1), and the full 40-70k triangles take 40-60 s where 4000 take 12-19 s."""
+    from .perception.active import _without_specks
+
+    if len(model.faces) > _SITTING_FACES:
+        model = model.simplify_quadric_decimation(face_count=_SITTING_FACES)
+    return _without_specks(model)[0]
+
+
 def _is_robot_failure(stop: _Stop) -> bool:
     """Whether a failed turn was the robot failing (stop everything) rather than having no plan."""
     return isinstance(stop.__cause__, RobotError)
@@ -623,9 +863,10 @@ def _wrap(a: float) -> float:
 
 def _accessible_pose(d: dict, imagination, model: trimesh.Trimesh, T_world_model: np.ndarray, handles: dict,
                      panda, workcell: Workcell, bear, nao_start: np.ndarray, seed: int) -> dict:
-    """The paper's accessibility search (Sec. V): sitting poses best first; for each, planar
-    turns and shifts ``h`` of the functional pose, those facing NAO's side first; the first
-    where NAO's seating motion plans, its walk plans and the arm can put the chair there."""
+    """The paper's accessibility search (Sec. V): sitting poses best first; for each, where the
+    chair stands if it already stands in the functional pose (no move), then planar turns and
+    shifts ``h`` of the functional pose, those facing NAO's side first; the first where NAO's
+    seating motion plans, its walk plans and the arm can put the chair there."""
     from .robots import manipulation, nao
     from .robots.bear import bear_release_pose
 
@@ -633,54 +874,78 @@ def _accessible_pose(d: dict, imagination, model: trimesh.Trimesh, T_world_model
     T_f = np.eye(4)
     T_f[:3, :3], T_f[:3, 3] = np.asarray(f.rotation), np.asarray(f.position)
     grasps = manipulation.handle_grasps(handles)
-    if not grasps:
+    T_now = np.asarray(T_world_model, dtype=np.float64)
+    up_f, up_now = T_f[:3, :3].T @ [0.0, 0.0, 1.0], T_now[:3, :3].T @ [0.0, 0.0, 1.0]
+    # Already standing in the functional pose: where it is comes first, and needs no grasp (a
+    # cube chair standing on its handles' pockets offers none).
+    standing = math.acos(float(np.clip(up_f @ up_now, -1.0, 1.0))) < _STANDING_ANGLE
+    if not grasps and not standing:
         raise _Stop("not_reoriented", "no handle of the chair was seen: the arm has nothing to grasp")
     stable_rotations = [p.rotation for p in imagination.stable_poses]
     toward_nao = math.atan2(nao_start[1] - workcell.object_home[1], nao_start[0] - workcell.object_home[0])
     tried, reasons = 0, {}
+
+    def why(reason: str) -> None:
+        reasons[reason] = reasons.get(reason, 0) + 1
+
     for rank, sp in enumerate(imagination.sitting_poses[:_ACCESS_SITTING_POSES]):
-        yaws = [2 * math.pi * k / _ACCESS_YAWS for k in range(_ACCESS_YAWS)]
-        # The sitting direction after turning by psi is sp.yaw + psi; facing NAO's side first,
-        # and only within 90 degrees of it: NAO walks from its side and cannot pass the chair.
-        yaws = [psi for psi in yaws if abs(_wrap(sp.yaw + psi - toward_nao)) <= _ACCESS_MAX_TURN + 1e-9]
-        yaws.sort(key=lambda psi: abs(_wrap(sp.yaw + psi - toward_nao)))
-        for psi in yaws:
-            for shift in _ACCESS_SHIFTS:
-                xy = (workcell.object_home[0] + shift[0], workcell.object_home[1] + shift[1])
-                T_final = manipulation.resting_pose(model.vertices, T_f[:3, :3], xy, psi)
-                H = T_final @ np.linalg.inv(T_f)  # the planar motion h
-                p_sit = H[:3, :3] @ np.asarray(sp.position) + H[:3, 3]
-                yaw_sit = _wrap(sp.yaw + psi)
-                chair = model.copy()
-                chair.apply_transform(T_final)
-                tried += 1
-                try:
-                    T_bear = bear_release_pose(chair, p_sit, yaw_sit, bear)
-                except InputError as exc:
-                    reasons[str(exc)] = reasons.get(str(exc), 0) + 1
-                    continue
-                seating = nao.plan_seating(T_bear[:3, 3], yaw_sit, chair, bear.size,
-                                           obstacles=[workcell.arm_footprint()], bounds=workcell.walk_bounds, seed=seed)
-                if not seating.feasible:
-                    reasons[seating.reason] = reasons.get(seating.reason, 0) + 1
-                    continue
-                try:
-                    walk = nao.plan_approach(nao_start, seating.stance, nao.footprint_polygon(chair),
-                                             [workcell.arm_footprint()], workcell.walk_bounds, seed=seed)
-                except PlanningError as exc:
-                    reasons[f"walk: {exc}"] = reasons.get(f"walk: {exc}", 0) + 1
-                    continue
+        candidates = []  # (T_final, psi, shift)
+        if standing:
+            H = T_now @ np.linalg.inv(T_f)
+            candidates.append((T_now, math.atan2(H[1, 0], H[0, 0]), None))
+        if grasps:
+            yaws = [2 * math.pi * k / _ACCESS_YAWS for k in range(_ACCESS_YAWS)]
+            # The sitting direction after turning by psi is sp.yaw + psi; facing NAO's side
+            # first, and only within 90 degrees of it: NAO walks from its side and cannot pass
+            # the chair.
+            yaws = [psi for psi in yaws if abs(_wrap(sp.yaw + psi - toward_nao)) <= _ACCESS_MAX_TURN + 1e-9]
+            yaws.sort(key=lambda psi: abs(_wrap(sp.yaw + psi - toward_nao)))
+            for psi in yaws:
+                for shift in _ACCESS_SHIFTS:
+                    xy = (workcell.object_home[0] + shift[0], workcell.object_home[1] + shift[1])
+                    candidates.append((manipulation.resting_pose(model.vertices, T_f[:3, :3], xy, psi), psi, shift))
+        for T_final, psi, shift in candidates:
+            H = T_final @ np.linalg.inv(T_f)  # the planar motion h
+            p_sit = H[:3, :3] @ np.asarray(sp.position) + H[:3, 3]
+            yaw_sit = _wrap(sp.yaw + psi)
+            if abs(_wrap(yaw_sit - toward_nao)) > _ACCESS_MAX_TURN + 1e-9:
+                why("the chair faces away from NAO's side where it stands")
+                continue
+            chair = model.copy()
+            chair.apply_transform(T_final)
+            tried += 1
+            try:
+                T_bear = bear_release_pose(chair, p_sit, yaw_sit, bear)
+            except InputError as exc:
+                why(str(exc))
+                continue
+            seating = nao.plan_seating(T_bear[:3, 3], yaw_sit, chair, bear.size,
+                                       obstacles=[workcell.arm_footprint()], bounds=workcell.walk_bounds, seed=seed)
+            if not seating.feasible:
+                why(seating.reason)
+                continue
+            try:
+                walk = nao.plan_approach(nao_start, seating.stance, nao.footprint_polygon(chair),
+                                         [workcell.arm_footprint()], workcell.walk_bounds, seed=seed)
+            except PlanningError as exc:
+                why(f"walk: {exc}")
+                continue
+            if shift is None:
+                moves = []
+            else:
                 try:
                     moves = manipulation.plan_regrasp(panda, model, T_world_model, [T_final], stable_rotations,
                                                       grasps, workcell=workcell, seed=seed)
                 except PlanningError as exc:
-                    reasons[f"arm: {exc}"] = reasons.get(f"arm: {exc}", 0) + 1
+                    why(f"arm: {exc}")
                     continue
-                d.update(sitting_rank=rank, yaw=psi, shift=list(shift), tried=tried, moves=len(moves),
-                         stance=np.asarray(seating.stance).tolist(), walk_length=float(walk.length),
-                         sitting_position=p_sit.tolist(), sitting_yaw=yaw_sit)
-                return {"T_world_model": T_final, "seating": seating, "walk": walk, "moves": moves,
-                        "sitting_position": p_sit, "sitting_yaw": yaw_sit}
+            d.update(sitting_rank=rank, yaw=psi, shift=None if shift is None else list(shift), tried=tried,
+                     moves=len(moves), stance=np.asarray(seating.stance).tolist(), walk_length=float(walk.length),
+                     sitting_position=p_sit.tolist(), sitting_yaw=yaw_sit)
+            return {"T_world_model": T_final, "seating": seating, "walk": walk, "moves": moves,
+                    "sitting_position": p_sit, "sitting_yaw": yaw_sit}
     d.update(tried=tried, reasons=reasons)
     top = max(reasons, key=reasons.get) if reasons else "no sitting pose"
-    raise _Stop("not_accessible", f"no functional pose is accessible: tried {tried} poses; most often: {top}")
+    unmovable = "" if grasps else " (only where it stands: no handle of it was seen, so the arm cannot turn it)"
+    raise _Stop("not_accessible", f"no functional pose is accessible: tried {tried} poses{unmovable}; "
+                                  f"most often: {top}")

@@ -26,7 +26,7 @@ import numpy as np
 from . import _engine
 from .collision import DecompositionMethod, convex_pieces
 from .errors import InputError
-from .imagination import StablePose, StablePoseResult, _positive, imagine_stable_poses
+from .imagination import StablePose, StablePoseResult, _positive, imagine_stable_poses, with_observed_pose
 from .imagination import merge_rolling as _merge_rolling
 from .mesh import Mesh, load_mesh
 
@@ -222,6 +222,7 @@ def imagine(
     threads: int = 0,
     progress: Callable[[int, int], None] | None = None,
     merge_rolling: bool = True,
+    observed_rotation: Any = None,
     **stable_pose_kwargs: Any,
 ) -> Imagination:
     """Imagine how a person could sit on an object: is it a chair, which pose is upright, where to sit.
@@ -271,6 +272,10 @@ def imagine(
         (:func:`~chairprep.imagination.merge_rolling`: the facets of a lying bucket are one pose),
         so ``stable_poses`` holds the merged poses. A lying bucket then costs one pose of drops,
         not forty.
+    observed_rotation : (3, 3) array_like, optional
+        An orientation (file frame to world) the object was seen resting in: kept as a stable
+        pose even where the model tips over from it (:func:`~chairprep.imagination.with_observed_pose`;
+        a model from one scan lacks what the table hid).
     **stable_pose_kwargs
         Passed to :func:`~chairprep.imagine_stable_poses` (``n_pitch``, ``n_roll``, ``friction``…).
 
@@ -313,6 +318,8 @@ def imagine(
         raise InputError(f"stable-pose options {sorted(stable_pose_kwargs)} given with precomputed stable_poses")
     if len(stable_poses) == 0:
         raise InputError("no stable pose to imagine sitting in (every drop failed to settle)")
+    if observed_rotation is not None:
+        stable_poses, _ = with_observed_pose(stable_poses, mesh, observed_rotation)
     if not isinstance(merge_rolling, bool):
         raise InputError(f"merge_rolling must be True or False, got {merge_rolling!r}")
     params["merge_rolling"] = merge_rolling

@@ -6,6 +6,8 @@ poses), a regular tetrahedron (4), a triangular prism (5), and a child-size four
 a back, made of touching, non-overlapping boxes (so its exact mass properties are the sum of
 its parts'). ``kiddie_chair``, ``kiddie_stool`` and ``storage_box`` come from the seeded generator
 of :mod:`chairprep.objects.generate`, which makes many more kinds of chairs and non-chairs.
+:func:`fit_handles` (:mod:`chairprep.objects.handles`) turns any chair mesh into a child-size chair
+with the generated chairs' tagged grasp handles.
 """
 
 from __future__ import annotations
@@ -13,8 +15,10 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
+from .handles import CHILD_HEIGHT, fit_handles
+
 __all__ = ["example", "EXAMPLES", "cuboid", "tetrahedron", "triangular_prism", "toy_chair", "kiddie_chair",
-           "kiddie_stool", "storage_box"]
+           "kiddie_stool", "storage_box", "fit_handles", "CHILD_HEIGHT"]
 
 
 def cuboid(extents=(0.3, 0.2, 0.1)) -> trimesh.Trimesh:

@@ -15,7 +15,8 @@ between the legs and let it grasp across the bar from outside and below the seat
 upright as well as upside down.
 They stay strictly inside the convex hull of the chair without them, so they change neither its
 bounding boxes nor the faces it can rest on. The block chair, a solid cube under its seat, gets
-four pockets cut into its bottom for them (see :func:`generate`). ``generate(..., handles=False)``
+four pockets cut into its bottom for them, open through its sides so that the tags look out
+(see :func:`generate`). ``generate(..., handles=False)``
 gives the bare chair.
 
 All dimensions are drawn from ``numpy.random.default_rng([seed, crc32(kind)])`` within realistic
@@ -50,8 +51,8 @@ _TAG_SIZE = 0.016  # a 2 mm margin, so the tag's black border does not run off t
 # inside the hull of the bare chair, and the hand reaching it from outside clears the edge.
 _HANDLE_INSET = 0.01
 _HANDLE_SIDE_GAP = 0.02  # beside a bar, on both sides across it: room for a finger
-# Pockets of the block chair: the bar and its finger room, open below, with a wall between the
-# pocket and the block's outside so that the outside stays as it is.
+# Pockets of the block chair: the bar and its finger room, open below and, through the
+# _POCKET_WALL (m) between the bar's end and the block's side, outward.
 _POCKET_BELOW = 0.03
 _POCKET_WALL = 0.02
 
@@ -343,11 +344,18 @@ def _block_chair(rng, handles):
     if not handles:
         return [_box([-d / 2, -w / 2, 0.0], [d / 2, w / 2, h]), back], p, []
     # Nothing under a solid block can be grasped, so the handles hang in pockets in its bottom,
-    # with room for fingers beside (across) and below the bar and a wall left to the block's
-    # outside. Fingers close across the bar, so a pocket ends where its bar does.
+    # with room for fingers beside (across) and below the bar. Fingers close across the bar, so
+    # a pocket ends inward where its bar does; outward it opens through the block's side, so
+    # that the tag on the bar's end looks out (closed there, the tags were hidden in every pose
+    # and the robot never saw a handle). Notches at the middle of the bottom edges change
+    # neither the block's hull nor the faces it rests on.
     depth = _POCKET_BELOW + _HANDLE_SIZE[2]
     poses = _side_handles(d / 2 - _POCKET_WALL, w / 2 - _POCKET_WALL, depth)
-    pockets = [_handle_footprint(T, 0.0, _HANDLE_SIDE_GAP) for T in poses]
+    pockets = []
+    for T in poses:
+        outward = T.copy()
+        outward[:3, 3] += T[:3, 0] * _POCKET_WALL / 2  # grown by the wall at the outer end only
+        pockets.append(_handle_footprint(outward, _POCKET_WALL / 2, _HANDLE_SIDE_GAP))
     return _block_with_pockets([-d / 2, -w / 2, 0.0], [d / 2, w / 2, h], pockets, depth) + [back], p, poses
 
 
@@ -379,13 +387,16 @@ def _sled_chair(rng, handles):
 
 def _armchair(rng, handles):
     p = _seat_dims(rng)
+    p["arm_width"] = rng.uniform(0.03, 0.05)
+    # Between the armrests, room for a child's hips (0.2-0.25 m at ages 3-6) with some to
+    # spare: the seat is that much wider than the others' (their 0.26 m seats left 0.16 m).
+    p["seat_width"] = rng.uniform(0.26, 0.32) + 2 * p["arm_width"]
     w, d, h, t = p["seat_width"], p["seat_depth"], p["seat_height"], p["seat_thickness"]
     p["leg"] = rng.uniform(0.025, 0.04)
     # An upright back, so the armrests end flush against its front face.
     back, bp = _backrest(rng, -d / 2, w, h, 0.0)
     p.update(bp)
     p["arm_height"] = rng.uniform(0.12, 0.18)  # top of the armrest above the seat
-    p["arm_width"] = rng.uniform(0.03, 0.05)
     p["arm_thickness"] = rng.uniform(0.015, 0.025)
     aw, at, top = p["arm_width"], p["arm_thickness"], h + p["arm_height"]
     x_back = -d / 2 + p["back_thickness"]
@@ -596,8 +607,10 @@ def generate(kind: str, seed: int = 0, handles: bool = True) -> GeneratedObject:
         the seat's edge (the sled chair's side bars 1 cm inboard of its runners), with 2 cm
         of finger room on both sides across them and nothing below their tags. The block
         chair is solid under its seat, so it gets a pocket 5 cm deep cut into its bottom for
-        each handle, as long as the bar and 6 cm wide, 2 cm in from the block's sides, and
-        the bar hangs from the pocket's ceiling; the outside of the block is unchanged. The handles lie strictly inside the convex hull of the chair without them.
+        each handle, 6 cm wide, from the bar's inner end out through the block's side (the
+        bar's end 2 cm inside it), so that the tag looks out; the bar hangs from the pocket's
+        ceiling, and the block's convex hull is unchanged. The handles lie strictly inside the
+        convex hull of the chair without them.
         With False, the mesh is that of the bare chair and ``GeneratedObject.handles`` is
         empty. No effect on non-chairs. The sampled dimensions (``params``) are the same
         either way.

@@ -310,14 +310,26 @@ _SPECK_FRACTION = 0.05
 
 
 def _without_specks(mesh: trimesh.Trimesh) -> tuple[trimesh.Trimesh, int]:
-    """A copy of ``mesh`` without its specks, and the number of faces dropped."""
+    """A copy of ``mesh`` without its specks, and the number of faces dropped.
+
+    Specks are parts of less than 5% of the faces; then, of what is left, only the largest
+    group of parts that :func:`~chairprep.load_mesh` takes for one object (parts within 2% of
+    the largest extent of each other) is kept: a piece seen apart from the rest (a leg whose
+    joint to the seat no camera saw) would otherwise make the model two objects."""
+    from ..mesh import _obb_rotation, _object_groups
+
     labels = trimesh.graph.connected_component_labels(mesh.face_adjacency, node_count=len(mesh.faces))
     sizes = np.bincount(labels)
     keep = sizes[labels] >= _SPECK_FRACTION * len(mesh.faces)
-    if keep.all():
-        return mesh.copy(), 0
-    out = mesh.submesh([np.flatnonzero(keep)], append=True)
-    return out, int((~keep).sum())
+    out = mesh.copy() if keep.all() else mesh.submesh([np.flatnonzero(keep)], append=True)
+    if len(out.faces) == 0:
+        return out, int((~keep).sum())
+    parts, groups, _ = _object_groups(out, float(_obb_rotation(out.vertices)[1].max()))
+    if groups.max() > 0:
+        faces_per_group = np.bincount(groups, weights=[len(p) for p in parts])
+        largest = np.concatenate([p for p, g in zip(parts, groups) if g == np.argmax(faces_per_group)])
+        out = out.submesh([np.sort(largest)], append=True)
+    return out, len(mesh.faces) - len(out.faces)
 
 
 def _commanded_motion(points: np.ndarray, pose: Any) -> np.ndarray:

@@ -398,6 +398,25 @@ class TeddyBear:
         c = body.pose[:3, 3]
         return np.array([c[0], c[1], 0.0])
 
+    def grips(self) -> tuple[tuple[float, float, float], ...]:
+        """Where a humanoid may hold the bear between its palms, preferred first: hand points
+        ``(x, ±y, z)``, bear frame, metres (``grips`` of :func:`chairprep.robots.nao.plan_seating`).
+
+        Each hand point is 1.5 cm outside the bear's surface, so that a hand 5 cm thick (NAO's,
+        palm to back: a capsule of radius 2.5 cm about the hand point) presses 1 cm into the
+        plush: at its sides at 45 % and 55 % of its height (its arms and shoulders, x = 0), and
+        at its head. The head is 3-4 cm narrower on each side than the arms and higher: hands
+        there pass over armrests that hands at its sides would meet."""
+        d, w, h = self.size
+        parts = self.primitives()
+        out = []
+        for frac in (0.45, 0.55):
+            out.append((0.0, _half_width(parts, frac * h, 0.0, 0.02 * self.scale) + 0.015, frac * h))
+        head = next(p for p in parts if p.name == "head")
+        c, r = head.pose[:3, 3], head.dims[0]
+        out.append((float(c[0]), float(r + 0.015), float(c[2])))
+        return tuple(out)
+
     def to_trimesh(self) -> trimesh.Trimesh:
         """A closed mesh of the bear in the bear frame, for figures and collision checks: the
         concatenation of the closed part meshes (they overlap; no boolean union is taken, so
@@ -424,6 +443,34 @@ def _lowest_z(bear: TeddyBear, T: np.ndarray) -> float:
             half = np.abs(T[:3, :3] @ b.pose[:3, :3]) @ np.asarray(b.dims)
             low = min(low, c[2] - half[2])
     return float(low)
+
+
+def _half_width(parts, z: float, x: float, dx: float) -> float:
+    """How far the bear reaches sideways (largest |y|, metres) at height ``z`` within
+    ``[x - dx, x + dx]``, bear frame: from the balls and capsules exactly, their axes sampled
+    every ~0.5 mm."""
+    best = 0.0
+    for p in parts:
+        c = p.pose[:3, 3]
+        if p.kind == "ball":
+            axis, r = c[None], p.dims[0]
+        elif p.kind == "capsule":
+            half, r = p.dims
+            axis = c + np.linspace(-half, half, max(2, int(2 * half / 5e-4) + 1))[:, None] * p.pose[:3, 2]
+        else:
+            continue
+        # The section of a ball of radius r about each axis point at the height z, limited in x.
+        dz = np.abs(axis[:, 2] - z)
+        ok = dz < r
+        if not ok.any():
+            continue
+        a = axis[ok]
+        rr = np.sqrt(r ** 2 - dz[ok] ** 2)
+        gx = np.maximum(0.0, np.abs(a[:, 0] - x) - dx)
+        ok2 = gx < rr
+        if ok2.any():
+            best = max(best, float((np.abs(a[ok2, 1]) + np.sqrt(rr[ok2] ** 2 - gx[ok2] ** 2)).max()))
+    return best
 
 
 def _bounds(parts) -> tuple[np.ndarray, np.ndarray]:

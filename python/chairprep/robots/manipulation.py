@@ -55,6 +55,7 @@ HANDLE_SIZE = (0.07, 0.02, 0.02)
 # chair is collision-free). The fingers always close across the bar.
 _TILTS = np.radians([0.0, 30.0, -30.0, 45.0, -45.0, 60.0, -60.0, 75.0, -75.0])
 _PREGRASP = 0.08  # m back along the approach before closing in
+_BACK_OUT_LIMIT = 3  # after letting go, back out at most this many pre-grasp distances
 _LIFT = 0.06  # m straight up after the grasp, before turning the object
 _PLACE_CLEARANCE = 0.02  # m above the target pose where the descent to contact starts
 _DESCENT = 0.06  # m the force-threshold descent may cover
@@ -436,9 +437,17 @@ def execute_pick_place(arm, panda: franka.Panda, model: trimesh.Trimesh, move: P
     T_release = panda.fk(q_release)
     T_obj_after = move.T_to  # the robot's belief: it came to rest as commanded
     around_after = _scene(panda, workcell, [_moved(model, T_obj_after)])
-    paths["back_out"] = franka.cartesian_path(panda, around_after, q_release,
-                                              T_release @ _translation([0, 0, -_PREGRASP]),
-                                              ignore_links_for_obstacles=_FINGER_LINKS)
+    # Fingers that backed out along a steep approach can still be within the object margin (the
+    # bar runs along the way out): then the hand goes on along the same line until they are not.
+    for k in range(1, _BACK_OUT_LIMIT + 1):
+        paths["back_out"] = franka.cartesian_path(panda, around_after, q_release,
+                                                  T_release @ _translation([0, 0, -k * _PREGRASP]),
+                                                  steps=20 * k, ignore_links_for_obstacles=_FINGER_LINKS)
+        if around_after.is_valid(paths["back_out"].waypoints[-1]):
+            break
+    else:
+        raise PlanningError(f"the hand does not get clear of the object backing out {_BACK_OUT_LIMIT * _PREGRASP:.2f} m "
+                            f"from handle {move.grasp.handle_id}")
     arm.follow(paths["back_out"].interpolate())
     paths["home"] = franka.plan(around_after, paths["back_out"].waypoints[-1], workcell.arm_park,
                                 time_limit=time_limit, seed=seed)

@@ -486,6 +486,85 @@ class Nao:
                 return q4[i].copy()
         return None
 
+    def _ik_batch(self, side: str, P: np.ndarray, palm: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_ik_torso` without ``q_ref`` for many targets at once: hand points ``P (n, 3)``
+        and palm normals ``palm (n, 3)`` in the torso frame. Returns ``(q (n, 5), ok (n,))``;
+        the same solutions as the one-target version (same swivel grid, same ranking), so that
+        screening many stance-posture candidates at once does not change which one is chosen."""
+        n = len(P)
+        q_out = np.zeros((n, 5))
+        ok_out = np.zeros(n, dtype=bool)
+        if n == 0:
+            return q_out, ok_out
+        sy = _SY[side]
+        S = self.shoulder * [1.0, sy, 1.0]
+        d = P - S
+        r = np.linalg.norm(d, axis=1)
+        r_c = np.clip(r, self.reach_min + 1e-9, self.reach_max - 1e-9)
+        valid = (r >= 1e-9) & (np.abs(r_c - r) <= tol)
+        d = d * (r_c / np.maximum(r, 1e-300))[:, None]
+        u1, e, L2 = self.upper[0], sy * self.upper[1], self.lower + self.hand_x
+        ey = self._ey_grid
+        A = 2 * u1 * L2
+        B = 2 * e * L2 * np.cos(ey)                                           # (m,)
+        C = np.einsum("ij,ij->i", d, d) - u1 ** 2 - e ** 2 - L2 ** 2          # (n,)
+        ratio = C[:, None] / np.hypot(A, B)[None]                             # (n, m)
+        ok_e = np.abs(ratio) <= 1.0
+        gam = np.arctan2(B, A)
+        ac = np.arccos(np.clip(ratio, -1.0, 1.0))
+        er = _wrap(np.stack([gam + ac, gam - ac], -1))                        # (n, m, 2)
+        eyb = np.broadcast_to(ey[None, :, None], er.shape)
+        ser = np.sin(er)
+        vx = u1 + L2 * np.cos(er)
+        vy = e + L2 * ser * np.cos(eyb)
+        vz = L2 * ser * np.sin(eyb)
+        s = d[:, 1, None, None] / np.maximum(np.hypot(vx, vy), 1e-12)
+        ok_s = np.abs(s) <= 1.0
+        asn = np.arcsin(np.clip(s, -1.0, 1.0))
+        delta = np.arctan2(vy, vx)
+        sr = _wrap(np.stack([asn - delta, np.pi - asn - delta], -1))          # (n, m, 2, 2)
+        wx = vx[..., None] * np.cos(sr) - vy[..., None] * np.sin(sr)
+        sp = _wrap(np.arctan2(np.broadcast_to(vz[..., None], sr.shape), wx)
+                   - np.arctan2(d[:, 2], d[:, 0])[:, None, None, None])
+        K = sr[0].size
+        q4 = np.stack([sp, sr, np.broadcast_to(eyb[..., None], sr.shape), np.broadcast_to(er[..., None], sr.shape),
+                       np.zeros_like(sp)], -1).reshape(n, K, 5)
+        ok = np.broadcast_to(ok_e[:, :, None, None] & ok_s[..., None], sr.shape).reshape(n, K) & valid[:, None]
+        lo, hi = _limits_of(ARM_JOINTS[side])
+        ok &= ((q4[..., :4] >= lo[:4]) & (q4[..., :4] <= hi[:4])).all(axis=2)
+        ri, ci = np.nonzero(ok)
+        if len(ri) == 0:
+            return q_out, ok_out
+        qs = q4[ri, ci]
+        # Columns y and z of Ry(q0) Rz(q1) Rx(q2) Rz(q3), written out: the stacked matrix
+        # products would cost more than the rest of the solve.
+        ca, sa, cb, sb, cc, sc, cd, sd = (f(qs[:, i]) for i in range(4) for f in (np.cos, np.sin))
+        col = []
+        for wx_, wy_, wz_ in ((-sd, cd * cc, cd * sc), (0.0 * cc, -sc, cc)):
+            ux, uy = cb * wx_ - sb * wy_, sb * wx_ + cb * wy_
+            col.append(np.stack([ca * ux + sa * wz_, uy, -sa * ux + ca * wz_], -1))
+        pl = palm[ri]
+        a = np.einsum("ij,ij->i", col[0], pl)
+        b = -np.einsum("ij,ij->i", col[1], pl)
+        cand = np.stack([np.clip(np.arctan2(a, b), lo[4], hi[4]), np.full_like(a, lo[4]), np.full_like(a, hi[4])], -1)
+        f = a[:, None] * np.sin(cand) + b[:, None] * np.cos(cand)
+        k = np.argmax(f, axis=1)
+        rows = np.arange(len(k))
+        qs[:, 4] = cand[rows, k]
+        cost = np.full((n, K), np.inf)
+        cost[ri, ci] = np.arccos(np.clip(f[rows, k], -1.0, 1.0))
+        q4[ri, ci] = qs
+        # The four best by palm cost (ties by grid order, as the stable sort of _ik_torso), the
+        # first whose hand lands within tol.
+        top = np.argsort(cost, axis=1, kind="stable")[:, :4]
+        qt = np.take_along_axis(q4, top[..., None], axis=1)                   # (n, 4, 5)
+        hand = self._arm_points(side, qt)[3]
+        good = np.isfinite(np.take_along_axis(cost, top, axis=1)) & (np.linalg.norm(hand - P[:, None], axis=2) <= tol)
+        first = np.argmax(good, axis=1)
+        ok_out = good.any(axis=1)
+        q_out = qt[np.arange(n), first]
+        return q_out, ok_out
+
     def arm_ik(self, side: str, target: Any, T_world_torso: Any = None, *, palm_normal: Any = None,
                q_ref: Any = None, tol: float = 0.01) -> np.ndarray | None:
         """Joint angles that put a hand point at ``target``, within the joint limits.
@@ -1417,16 +1496,40 @@ REASON_CARRY = "NAO cannot hold the bear above the seat's height in the carry po
 REASON_MOTION_REACH = "the hands cannot follow the bear from the carry posture to the seat within the joint limits"
 REASON_BEAR_COLLISION = "the bear would collide with the chair on its way to the seat"
 
-_SEAT_CLEARANCE = 0.01       # the bear is put 1 cm above the seat top
+_SEAT_CLEARANCE = 0.01       # the bear's lowest release: 1 cm above the seat top
+# Release heights of the bear's bottom above the seat top, metres, tried in this order. Letting
+# go a little higher lifts the hands and arms over an armchair's armrests; 3 cm at most, so that
+# the drop stays within what the seating judge counts as settling (bear.judge_seating: moved
+# < 5 cm from the release).
+_RELEASE_HEIGHTS = (0.01, 0.03)
 _HAND_GAP = 0.01             # hand points 1 cm outside the bear's sides
-_HAND_HEIGHT = 0.45          # hand points at 45 % of the bear's height
-_SKIP_PARTS: tuple[str, ...] = ("hand",)   # not checked against the chair: they touch the bear
+# Grip heights of the default grip, fractions of the bear's height. The hand capsules (radius
+# 2.5 cm, axis 1 cm outside the box) press 0.9 cm into the sides of the teddy bear of bear.py at
+# 45 % (its arms, its widest part); above, its shoulders, neck and head are narrower than its box,
+# so grips there must come from its shape (TeddyBear.grips, passed as ``grips``).
+_GRIP_HEIGHTS = (0.45,)
+# Every body part is checked against the chair, the hands too: an armrest is right beside them.
+_SKIP_PARTS: tuple[str, ...] = ()
 # Stance-posture candidates tried, best first. Over 99 feasible seatings of generated chairs in
 # 12 poses each, the one that worked was at most the 73rd; the rest only repeats failures.
 _MAX_CANDIDATES = 600
-_DESCENT = 0.02              # the last 2 cm of the bear's way down are vertical, contact allowed
+_SCREEN_CHUNK = 96           # candidates screened at once (vectorised), in order
+_MAX_MOTIONS = 6             # placing motions checked per grip and release height
+_DESCENT = 0.02              # the last 2 cm of the bear's way down: contact of its bottom allowed
+_SEAT_ZONE = 0.04            # ...within 4 cm above the seat top (an uneven or sloping seat)
+_PATH_STEP = 0.01            # the bear's path is checked every centimetre
 _CARRY_FORWARD = (0.15, 0.16, 0.17, 0.14, 0.18)   # bear origin ahead of the torso, metres
 _CARRY_HAND_Z = 0.06         # carry: hands 6 cm above the torso origin (chest, 4 cm below shoulders)
+_CARRY_LIFT = np.arange(0.0, 0.161, 0.02)  # ...or raised this much to carry the bear over the chair
+_CARRY_SLACK = 0.02          # carry: hands at least 2 cm inside the arms' reach
+# Small corrections of the bear's pose at the seat that centre it between armrests and square it
+# to them (the imagined sitting pose is a human's, off by up to ~15 deg and a few cm): yaw (deg)
+# and sideways (m) offsets, and forward shifts away from the back (m).
+_FIT_YAWS = tuple(float(a) for a in np.arange(-16.0, 16.1, 2.0))
+_FIT_SIDE = tuple(float(a) for a in np.round(np.arange(-0.05, 0.0501, 0.005), 3))
+_FIT_FORWARD = (0.0, 0.01, 0.02, 0.03)
+_FIT_MARGIN = 0.009  # just under the 1 cm bear_release_pose leaves behind the bear: no shift off a back
+_FIT_MIN_ROOM = 0.003  # m of room all round the bear's box that a fit must leave
 _RAY_ABOVE = 0.05            # seat ray starts this far above the sitting position
 
 
@@ -1451,9 +1554,11 @@ class SeatingPlan:
         :func:`plan_approach` finds it for the same obstacles; equal to :attr:`stance` when no
         step is needed.
     T_world_bear : (4, 4) float64 or None
-        The bear's target pose: origin at its bottom centre, 1 cm above the seat top at the
-        sitting position's xy, x the way it faces (the sitting yaw), z up. Set whenever the seat
-        was found, even if the plan is infeasible.
+        Where NAO lets go of the bear: origin at its bottom centre, 1 or 3 cm above the seat
+        top (:attr:`posture` ``["release_height"]``), x the way it faces, z up; at the sitting
+        position's xy facing the sitting yaw, or squared up between armrests (up to 16 deg, 5 cm
+        sideways, 3 cm forward; see :func:`plan_seating`). Set whenever the seat was found,
+        even if the plan is infeasible (then 1 cm above the seat).
     trajectory : (n, 13) float64 or None
         Whole-body configurations from the carry posture to the bear on the seat, columns
         :attr:`joint_names`, radians; the base stays at :attr:`stance`.
@@ -1467,7 +1572,9 @@ class SeatingPlan:
         The bear's origin at each configuration of :attr:`trajectory`, world.
     posture : dict
         ``{"crouch": m, "lean": rad, "hip_shift": m}`` of the place posture (see
-        :meth:`Nao.leg_posture`; empty when infeasible).
+        :meth:`Nao.leg_posture`), ``"grip"``: the right hand's point ``[x, y, z]`` in the bear
+        frame, metres, and ``"release_height"``: the bear's bottom above the seat top when let
+        go, metres; empty when infeasible.
     planning_time : float
         Seconds.
     """
@@ -1552,6 +1659,25 @@ class _ChairModel:
         T = np.eye(4)
         T[:3, :3], T[:3, 3] = R, t
         return T
+
+    GRID_SPACING = 0.01
+    GRID_MARGIN = 0.12
+    GRID_RANGE = 0.09
+
+    def distance_grid(self) -> tuple[np.ndarray, float, np.ndarray]:
+        """``(origin (3,), spacing, d (nx, ny, nz))``: the fine-sample distance at the nodes of a
+        1 cm grid over the mesh's box grown by 12 cm (``inf`` beyond 9 cm), model frame, built on
+        first use. A point's own distance is at least its nearest node's minus half a cell
+        diagonal, which clears most of a whole-body screening without a k-d tree query."""
+        if getattr(self, "_grid", None) is None:
+            g, m = self.GRID_SPACING, self.GRID_MARGIN
+            origin = self.lo - m
+            n = np.ceil((self.hi + m - origin) / g).astype(int) + 1
+            axes = [origin[i] + g * np.arange(n[i]) for i in range(3)]
+            nodes = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+            d, _ = self.tree.query(nodes, k=1, distance_upper_bound=self.GRID_RANGE)
+            self._grid = (origin, g, d.reshape(tuple(n)))
+        return self._grid
 
 
 _CHAIR_MODELS: list[_ChairModel] = []   # most recent first
@@ -1657,6 +1783,57 @@ class _Chair:
         k = int(np.argmin(clear))
         return float(clear[k]), radii[who[k]][0]
 
+    def capsules_hit(self, P0: np.ndarray, P1: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Whether each of ``n`` bodies of ``k`` capsules touches the chair.
+
+        ``P0, P1 (n, k, 3)`` are the capsules' segment ends (world, metres), ``radii (k,)``.
+        Returns ``(hit (n,), part (n,))``: the same verdict as ``capsule_clearance(...)[0] < 0``
+        (axis samples 5 mm apart, a point touches when its fine-sample distance is below its
+        radius plus the sampling error) and the index of the capsule with the smallest clearance
+        (-1: none touches; for a sure hit, judged on the distance grid, the deepest part there).
+        """
+        model = self.model
+        n, k = P0.shape[:2]
+        hit = np.zeros(n, dtype=bool)
+        part = np.full(n, -1)
+        if n == 0 or k == 0:
+            return hit, part
+        step = 0.005
+        err = model.sample_error + step / 2
+        D = P1 - P0
+        m = np.maximum(2, np.ceil(np.linalg.norm(D, axis=2).max(axis=0) / step).astype(int) + 1)   # (k,)
+        who = np.repeat(np.arange(k), m)
+        t = (np.arange(len(who)) - (np.cumsum(m) - m)[who]) / (m[who] - 1)
+        pts = self._local(P0[:, who] + t[None, :, None] * D[:, who])                               # (n, q, 3)
+        need = (err + np.asarray(radii, dtype=np.float64))[who]                                    # (q,)
+        origin, g, grid = model.distance_grid()
+        idx = np.rint((pts - origin) / g).astype(int)
+        inside = ((idx >= 0) & (idx < np.array(grid.shape))).all(axis=2)
+        idx = np.where(inside[..., None], idx, 0)
+        node = np.where(inside, grid[idx[..., 0], idx[..., 1], idx[..., 2]], np.inf)
+        half_diag = g * math.sqrt(3) / 2
+        # A point's distance is within half a cell diagonal of its node's: a node that far
+        # inside the capsule's reach settles a hit, one that far outside a miss; only the rest
+        # are asked of the k-d tree, and only on bodies not already settled.
+        sure = node + half_diag < need[None]
+        settled = sure.any(axis=1)
+        ci, qi = np.nonzero((node - half_diag < need[None]) & ~sure & ~settled[:, None])
+        d, _ = model.tree.query(pts[ci, qi], k=1, distance_upper_bound=float(need.max())) if len(ci) else (
+            np.zeros(0), None)
+        sc, sq = np.nonzero(sure)
+        ci = np.concatenate([ci, sc])
+        qi = np.concatenate([qi, sq])
+        clear = np.concatenate([d - need[qi[:len(d)]], node[sc, sq] - need[sq]])
+        touch = clear < 0
+        if not touch.any():
+            return hit, part
+        ci, qi, clear = ci[touch], qi[touch], clear[touch]
+        order = np.lexsort((clear, ci))
+        first = order[np.r_[True, ci[order][1:] != ci[order][:-1]]]
+        hit[ci[first]] = True
+        part[ci[first]] = who[qi[first]]
+        return hit, part
+
     def box_hits(self, T_world_box: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
         """Whether chair surface samples lie inside the box ``[lo, hi]`` of frame ``T_world_box``
         (a surface crossing the box leaves samples inside unless the box is thinner than the
@@ -1692,18 +1869,26 @@ def _infeasible(reason: str, t0: float, **kw) -> SeatingPlan:
 
 
 def plan_seating(sitting_position: Any, sitting_yaw: Any, chair_mesh: Any, bear_size: Any, *,
-                 obstacles: Any = (), bounds: Any = None, seed: int = 0) -> SeatingPlan:
+                 obstacles: Any = (), bounds: Any = None, seed: int = 0, grips: Any = None) -> SeatingPlan:
     """Check whether NAO can put the bear on the seat, and plan the stance, posture and motion.
 
     1. **Target.** A ray straight down from 5 cm above ``sitting_position`` finds the seat top (the
        first near-horizontal surface of the chair below); the bear's bottom centre goes 1 cm above
-       it at the sitting position's xy, the bear facing ``sitting_yaw`` (``T_world_bear``).
-    2. **Grip.** NAO holds the bear by its sides: hand points at bear-frame
-       ``(0, +-(width/2 + 1 cm), 0.45 height)``, palms toward each other.
-    3. **Stance.** NAO stands in front of the bear along the sitting direction, facing it (yaw =
-       sitting yaw + pi), 1 cm steps of distance and lateral offsets of 0, +-2, +-4 cm. NAO
-       reaches the stance by a short straight final step (:func:`plan_approach`), so only its
-       real feet and body matter near the chair: the soles (:meth:`Nao.feet_polygons`) must be
+       it at the sitting position's xy, the bear facing ``sitting_yaw``. Its bounding box (the
+       bottom 4 cm above the seat top excepted: contact with an uneven seat is allowed) must be
+       clear of the chair there; if it is not, the smallest correction that clears it is taken:
+       turned by up to 16 deg, shifted sideways by up to 5 cm and forward by up to 3 cm (a person
+       squares a toy up between armrests the same way).
+    2. **Grip and release.** NAO holds the bear between its palms, facing each other: by
+       default at its sides, hand points at bear-frame ``(0, +-(width/2 + 1 cm), g height)`` with
+       ``g = 0.45``, or at the ``grips`` given; it lets go with the
+       bear's bottom 1 or 3 cm above the seat top. The combinations are tried lowest release
+       first, grips in the order given; higher ones keep the hands and arms over an armchair's
+       armrests.
+    3. **Stance.** NAO stands in front of the bear along its facing direction, facing it (yaw =
+       bear yaw + pi), 1 cm steps of distance and lateral offsets of 0, +-2, +-4 cm. NAO reaches
+       the stance by a short straight final step (:func:`plan_approach`), so only its real feet
+       and body matter near the chair: the soles (:meth:`Nao.feet_polygons`) must be
        :data:`FEET_MARGIN` (1 cm) clear of the chair's footprint (:func:`footprint_polygon` of
        ``chair_mesh``), the body clear of the chair itself (4. and 5.); the walking disc
        (:data:`FOOTPRINT_RADIUS`) must stay inside ``bounds`` and clear of the other
@@ -1716,14 +1901,18 @@ def plan_seating(sitting_position: Any, sitting_yaw: Any, chair_mesh: Any, bear_
        most upright (then least crouched, least shifted, least offset sideways, hands closest to
        their targets), the best 600 of them are tried: the hands must reach within 1 cm, the
        centre of mass (:meth:`Nao.center_of_mass`, the bear's weight neglected) stay 1 cm inside
-       the support polygon of the soles, and the body (hands excepted: they touch the bear) be
-       clear of the chair.
-    5. **Motion.** From the carry posture at the stance (standing straight, the bear 0.15 m ahead
-       of the torso, hands at chest height, or raised so that the bear clears the seat by 2 cm)
-       the bear moves on a straight line to 2 cm above its target and then straight down, 24
-       steps, while the posture is interpolated; at every step the arms must reach (IK near the
-       previous step), the body must be clear of the chair and balanced, and the bear's bounding
-       box clear of the chair (its bottom 3 cm excepted during the final descent).
+       the support polygon of the soles, and the whole body, hands included, be clear of the
+       chair.
+    5. **Motion.** In the carry posture (standing straight, the bear 0.14-0.18 m ahead of the
+       torso, hands at chest height or raised up to 16 cm) the bear's box must be clear of the
+       chair at the stance and all along the final step, and the body clear of the chair at the
+       stance. From there the bear moves on a straight line to the lowest point above its
+       release point (at least 2 cm up) that the line reaches clear of the chair, and then
+       straight down, checked every centimetre, while the posture is interpolated to the place
+       posture:
+       at every step the arms must reach (IK near the previous step), the body must be clear of
+       the chair and balanced, and the bear's box clear of the chair (its bottom 4 cm above the
+       seat top excepted during the last 2 cm of the descent).
 
     Parameters
     ----------
@@ -1742,6 +1931,11 @@ def plan_seating(sitting_position: Any, sitting_yaw: Any, chair_mesh: Any, bear_
         The walkable area; None: unbounded.
     seed : int
         Accepted for symmetry with the planners; the search is a deterministic grid.
+    grips : sequence of (x, y, z), optional
+        Where NAO may hold the bear, tried in order: its hand points at ``(x, -y, z)`` (left
+        hand) and ``(x, y, z)`` (right hand), bear frame, metres, ``y > 0`` (e.g.
+        :meth:`chairprep.robots.bear.TeddyBear.grips`, which adds grips higher on its sides and
+        at its head). Default: the sides of the bounding box at 45 % of its height.
 
     Returns
     -------
@@ -1759,24 +1953,35 @@ def plan_seating(sitting_position: Any, sitting_yaw: Any, chair_mesh: Any, bear_
     b = None if bounds is None else _as_bounds(bounds)
     _seed(seed)
     depth, width, height = size
+    if grips is None:
+        grip_points = [np.array([0.0, width / 2 + _HAND_GAP, g * height]) for g in _GRIP_HEIGHTS]
+    else:
+        try:
+            grip_points = [np.array(g, dtype=np.float64) for g in grips]
+        except (TypeError, ValueError) as e:
+            raise InputError("grips must be a sequence of (x, y, z) hand points") from e
+        if not grip_points or any(g.shape != (3,) or not np.isfinite(g).all() or g[1] <= 0 for g in grip_points):
+            raise InputError("grips must be a non-empty sequence of finite (x, y, z) hand points with y > 0")
 
     chair = _Chair(mesh)
     top = chair.seat_top(sp[:2], sp[2] + _RAY_ABOVE)
     if top is None or top < 0.02:
         return _infeasible(REASON_NOT_ABOVE_SEAT, t0)
-    T_bear = np.eye(4)
-    T_bear[:3, :3] = _rz(yaw)
-    T_bear[:3, 3] = [sp[0], sp[1], top + _SEAT_CLEARANCE]
-    T_bear = _readonly(T_bear)
-    fwd = np.array([math.cos(yaw), math.sin(yaw)])
+    T_seat = np.eye(4)
+    T_seat[:3, :3] = _rz(yaw)
+    T_seat[:3, 3] = [sp[0], sp[1], top + _SEAT_CLEARANCE]
+    fitted = _fit_bear(chair, T_seat, size)
+    if fitted is None:
+        return _infeasible(REASON_BEAR_COLLISION + " (at the seat: its box meets the chair even turned by up to "
+                           f"{max(_FIT_YAWS):.0f} deg, shifted sideways by up to {max(_FIT_SIDE) * 100:.0f} cm "
+                           f"and forward by up to {max(_FIT_FORWARD) * 100:.0f} cm)", t0,
+                           T_world_bear=_readonly(T_seat))
+    T_bear, top = fitted
+    yaw_b = math.atan2(T_bear[1, 0], T_bear[0, 0])
+    fwd = np.array([math.cos(yaw_b), math.sin(yaw_b)])
     left = np.array([-fwd[1], fwd[0]])
-    yaw_nao = float(_wrap(yaw + math.pi))
-    # NAO faces the bear, so its left hand holds the bear's -y side.
-    hy = width / 2 + _HAND_GAP
-    hands_bear = {"L": np.array([0.0, -hy, _HAND_HEIGHT * height]), "R": np.array([0.0, hy, _HAND_HEIGHT * height])}
+    yaw_nao = float(_wrap(yaw_b + math.pi))
     palms_bear = {"L": np.array([0.0, 1.0, 0.0]), "R": np.array([0.0, -1.0, 0.0])}
-
-    targets, palms = _bear_hand_targets(T_bear, hands_bear, palms_bear)
 
     # --- stances -------------------------------------------------------------------------------
     dists = np.round(np.arange(depth / 2 + 0.05, 0.60, 0.01), 4)
@@ -1807,122 +2012,294 @@ def plan_seating(sitting_position: Any, sitting_yaw: Any, chair_mesh: Any, bear_
         else:
             detail = ("no final step reaches a stance within 0.6 m of the bear: backing off, NAO's walking disc "
                       "does not clear the chair, the obstacles and the bounds")
-        return _infeasible(REASON_NO_CLEAR_STANCE + f" ({detail})", t0, T_world_bear=T_bear)
+        return _infeasible(REASON_NO_CLEAR_STANCE + f" ({detail})", t0, T_world_bear=_readonly(T_bear))
     stances = cand[ok]
     back_s = back[ok]
-    nearest = f"the nearest clear stance is {Dg[ok].min():.2f} m from the bear"
+    dist_s = Dg[ok]
+    nearest = f"the nearest clear stance is {dist_s.min():.2f} m from the bear"
     lat_s = Lg[ok]
 
-    # --- postures ------------------------------------------------------------------------------
-    Cg, Pg, Hg, Q, T_tb, shoulders = _posture_table()
-    Rn = _rz(yaw_nao)
-    reach = np.ones((len(stances), len(Q)), dtype=bool)
-    shortfall = np.zeros(reach.shape)
-    for s in "LR":
-        tgt_b = (targets[s] - np.column_stack([stances[:, :2], np.zeros(len(stances))])) @ Rn   # (ns, 3)
-        dist = np.linalg.norm(tgt_b[:, None, :] - shoulders[s][None], axis=2)
-        reach &= (dist >= NAO.reach_min - 0.01) & (dist <= NAO.reach_max + 0.01)
-        shortfall += np.maximum(0.0, dist - NAO.reach_max) + np.maximum(0.0, NAO.reach_min - dist)
-    if not reach.any():
-        return _infeasible(REASON_CANNOT_REACH + f" (out of the arms' reach from every stance and posture; {nearest})",
-                           t0, T_world_bear=T_bear)
-    si, pi_ = np.nonzero(reach)
-    # Prefer upright postures, then little crouch, no side offset and hands right on target
-    # (radians of lean per metre: a 5 mm miss weighs like 3 degrees of lean).
-    cost = Pg[pi_] + 3.0 * Cg[pi_] + 2.0 * np.abs(Hg[pi_]) + 2.0 * np.abs(lat_s[si]) + 10.0 * shortfall[si, pi_]
-    order = np.lexsort((Dg[ok][si], cost))
-
-    stage = 0   # 1: reached within limits, 2: balanced, 3: clear of the chair
-    worst = ""
-    motion_reason = ""
-    attempts = 0
-    carry_cache: dict[int, Any] = {}
-    # The best _MAX_CANDIDATES: beyond them the posture grid only repeats the same failures.
-    for idx in order[:_MAX_CANDIDATES]:
-        i, j = int(si[idx]), int(pi_[idx])
-        base = stances[i]
-        T_t = _se2_matrix(base) @ T_tb[j]
-        arms = {}
-        for s in "LR":
-            p_t = T_t[:3, :3].T @ (targets[s] - T_t[:3, 3])
-            arms[s] = NAO._ik_torso(s, p_t, T_t[:3, :3].T @ palms[s], None, 0.3, 0.01)
-            if arms[s] is None:
-                break
-        if arms["L"] is None or arms["R"] is None:
-            continue
-        stage = max(stage, 1)
-        if not NAO._balanced(base, Q[j], arms["L"], arms["R"]):
-            continue
-        stage = max(stage, 2)
-        # Only whether it touches matters here (min_clearance comes from the motion).
-        clear, part = chair.capsule_clearance(NAO._capsules(base, Q[j], arms["L"], arms["R"]), skip=_SKIP_PARTS,
-                                              exact_below=0.0)
-        if clear < 0:
-            worst = part
-            continue
-        stage = max(stage, 3)
-        if i not in carry_cache:
-            carry_cache[i] = _carry(base, T_bear, hands_bear, palms_bear, size, chair)
-        carry = carry_cache[i]
-        if isinstance(carry, str):
-            motion_reason = carry
-            attempts += 1
-            if attempts >= 6:
-                break
-            continue
-        motion = _motion(base, carry, (Cg[j], Pg[j], Hg[j]), T_bear, hands_bear, palms_bear, size, chair)
-        if isinstance(motion, str):
-            motion_reason = motion
-            attempts += 1
-            if attempts >= 6:
-                break
-            continue
-        traj, bear_pos, min_clear = motion
-        pre = base.copy()
-        pre[:2] -= back_s[i] * np.array([math.cos(base[2]), math.sin(base[2])])
-        return SeatingPlan(True, "", stance=_readonly(base), pre_stance=_readonly(pre), T_world_bear=_readonly(T_bear),
-                           trajectory=_readonly(traj), min_clearance=float(min_clear),
-                           bear_positions=_readonly(bear_pos), posture={"crouch": float(Cg[j]), "lean": float(Pg[j]),
-                                                                      "hip_shift": float(Hg[j])},
-                           planning_time=time.perf_counter() - t0)
+    # --- grips, release heights, postures, motion ---------------------------------------------
+    table = _posture_table()
+    # Whether the body without its arms (trunk, head, legs) touches the chair, per stance and
+    # posture: the same for every grip. -2 unknown, -1 clear, else the index of the part.
+    trunk = np.full((len(stances), len(table.Q)), -2)
+    best = (-1, "")
+    for lift in _RELEASE_HEIGHTS:
+        T_rel = T_bear.copy()
+        T_rel[2, 3] = top + lift
+        for g in grip_points:
+            # NAO faces the bear, so its left hand holds the bear's -y side.
+            hands_bear = {"L": g * [1.0, -1.0, 1.0], "R": g.copy()}
+            out = _try_grip(stances, back_s, dist_s, lat_s, T_rel, top, hands_bear, palms_bear, size, chair, table,
+                            trunk, yaw_nao)
+            if isinstance(out, tuple) and len(out) == 2:
+                if out[0] > best[0]:
+                    best = out
+                continue
+            i, j, traj, bear_pos, min_clear = out
+            base = stances[i]
+            pre = base.copy()
+            pre[:2] -= back_s[i] * np.array([math.cos(base[2]), math.sin(base[2])])
+            return SeatingPlan(True, "", stance=_readonly(base), pre_stance=_readonly(pre),
+                               T_world_bear=_readonly(T_rel), trajectory=_readonly(traj),
+                               min_clearance=float(min_clear), bear_positions=_readonly(bear_pos),
+                               posture={"crouch": float(table.C[j]), "lean": float(table.P[j]),
+                                        "hip_shift": float(table.H[j]), "grip": g.tolist(),
+                                        "release_height": float(lift)},
+                               planning_time=time.perf_counter() - t0)
+    stage, detail = best
     if stage >= 3:
-        reason = motion_reason
+        reason = detail
     elif stage == 2:
-        reason = REASON_BODY_COLLISION + f" (its {worst} at every stance that reaches the seat)"
+        reason = REASON_BODY_COLLISION + f" (its {detail} at every stance that reaches the seat)"
     elif stage == 1:
         reason = REASON_BALANCE + f" (its centre of mass would leave its feet; {nearest})"
     else:
         reason = REASON_CANNOT_REACH + f" ({nearest})"
-    return _infeasible(reason, t0, T_world_bear=T_bear)
+    return _infeasible(reason, t0, T_world_bear=_readonly(T_bear))
 
 
-_HIP_SHIFTS = (0.0, -0.02, -0.04)
-_POSTURES: tuple | None = None
+def _try_grip(stances, back_s, dist_s, lat_s, T_rel, top, hands_bear, palms_bear, size, chair, table, trunk,
+              yaw_nao):
+    """One grip and release height of :func:`plan_seating`: the first stance and posture, in
+    order of preference, whose place posture and placing motion pass. Returns ``(i, j,
+    trajectory, bear positions, min clearance)`` or ``(stage, detail)``: stage 0 nothing
+    reaches, 1 reached but unbalanced, 2 balanced but touching the chair (detail: the part met
+    most often), 3 a motion failed (detail: its reason)."""
+    targets, palms = _bear_hand_targets(T_rel, hands_bear, palms_bear)
+    Rn = _rz(yaw_nao)
+    reach = np.ones((len(stances), len(table.Q)), dtype=bool)
+    shortfall = np.zeros(reach.shape)
+    for s in "LR":
+        tgt_b = (targets[s] - np.column_stack([stances[:, :2], np.zeros(len(stances))])) @ Rn   # (ns, 3)
+        dist = np.linalg.norm(tgt_b[:, None, :] - table.shoulders[s][None], axis=2)
+        reach &= (dist >= NAO.reach_min - 0.01) & (dist <= NAO.reach_max + 0.01)
+        shortfall += np.maximum(0.0, dist - NAO.reach_max) + np.maximum(0.0, NAO.reach_min - dist)
+    if not reach.any():
+        return 0, ""
+    si, pj = np.nonzero(reach)
+    # Prefer upright postures, then little crouch, no side offset and hands right on target
+    # (radians of lean per metre: a 5 mm miss weighs like 3 degrees of lean).
+    cost = (table.P[pj] + 3.0 * table.C[pj] + 2.0 * np.abs(table.H[pj]) + 2.0 * np.abs(lat_s[si])
+            + 10.0 * shortfall[si, pj])
+    order = np.lexsort((dist_s[si], cost))[:_MAX_CANDIDATES]
+    stage, parts, motion_reason, attempts = 0, {}, "", 0
+    carry_cache: dict[int, Any] = {}
+    c, s_ = math.cos(yaw_nao), math.sin(yaw_nao)
+    Rb = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+    # Screened a chunk at a time, in order: a feasible seating is usually among the first.
+    for c0 in range(0, len(order), _SCREEN_CHUNK):
+        I, J = si[order[c0:c0 + _SCREEN_CHUNK]], pj[order[c0:c0 + _SCREEN_CHUNK]]
+        base = stances[I]
+        R_t = Rb @ table.T_tb[J, :3, :3]                                              # (n, 3, 3)
+        o_t = table.T_tb[J, :3, 3] @ Rb.T + np.column_stack([base[:, :2], np.zeros(len(I))])
+        q, ok = {}, np.ones(len(I), dtype=bool)
+        for s in "LR":
+            p_t = np.einsum("nji,nj->ni", R_t, targets[s] - o_t)
+            palm_t = np.einsum("nji,j->ni", R_t, palms[s])
+            q[s], ok_s = NAO._ik_batch(s, p_t, palm_t, 0.01)
+            ok &= ok_s
+        if not ok.any():
+            continue
+        stage = max(stage, 1)
+        ok[ok] = _balanced_batch(table, J[ok], q["L"][ok], q["R"][ok])
+        if not ok.any():
+            continue
+        stage = max(stage, 2)
+        k = np.flatnonzero(ok)
+        unknown = k[trunk[I[k], J[k]] == -2]
+        if len(unknown):
+            P0, P1 = _to_world(table.trunk[J[unknown]], base[unknown], Rb)
+            hit, part = chair.capsules_hit(P0, P1, table.trunk_radii)
+            trunk[I[unknown], J[unknown]] = np.where(hit, part, -1)
+        tpart = trunk[I[k], J[k]]
+        for p in tpart[tpart >= 0]:
+            parts[table.trunk_names[p]] = parts.get(table.trunk_names[p], 0) + 1
+        k = k[tpart < 0]
+        if len(k) == 0:
+            continue
+        P0, P1 = _arm_capsules(q["L"][k], q["R"][k], R_t[k], o_t[k])
+        hit, part = chair.capsules_hit(P0, P1, _ARM_RADII)
+        for p in part[hit]:
+            parts[_ARM_NAMES[p]] = parts.get(_ARM_NAMES[p], 0) + 1
+        for n in k[~hit]:
+            stage = 3
+            i, j = int(I[n]), int(J[n])
+            if i not in carry_cache:
+                carry_cache[i] = _carry(stances[i], back_s[i], T_rel, top, hands_bear, palms_bear, size, chair)
+            carry = carry_cache[i]
+            motion = carry if isinstance(carry, str) else _motion(
+                stances[i], carry, (table.C[j], table.P[j], table.H[j]), T_rel, top, hands_bear, palms_bear, size,
+                chair)
+            if isinstance(motion, str):
+                motion_reason = motion
+                attempts += 1
+                if attempts >= _MAX_MOTIONS:
+                    return 3, motion_reason
+                continue
+            return (i, j) + tuple(motion)
+    if stage >= 3:
+        return 3, motion_reason
+    if stage == 2:
+        return 2, max(parts, key=parts.get) if parts else ""
+    return stage, ""
 
 
-def _posture_table():
-    """The place postures of :func:`plan_seating` (crouch, lean, hip shift, leg angles within the
-    limits) with the torso and shoulders in the base frame; computed once."""
-    global _POSTURES
-    if _POSTURES is None:
+def _fit_bear(chair: _Chair, T_seat: np.ndarray, size: np.ndarray):
+    """The bear's pose at the seat, ``(T_world_bear, seat top)``: ``T_seat`` or a correction of
+    it (turns ``_FIT_YAWS``, sideways ``_FIT_SIDE`` and forward ``_FIT_FORWARD`` shifts) that
+    leaves no chair surface sample in its box above the seat zone (:meth:`_Chair.box_hits`'
+    test, for every correction at once) that leaves ``_FIT_MIN_ROOM`` (3 mm) around the box, the
+    least shifted forward, then the one with the most room (up to 9 mm), then the least
+    correction (4 deg weighing like 1 cm); None when none is clear. The seat top is looked up again under a shifted bear."""
+    top0 = T_seat[2, 3] - _SEAT_CLEARANCE
+    half = np.array([size[0] / 2, size[1] / 2])
+    z_lo, z_hi = top0 + _SEAT_ZONE, top0 + _SEAT_CLEARANCE + size[2]
+    model = chair.model
+    o = T_seat[:3, 3]
+    reach = float(np.hypot(*half)) + max(_FIT_SIDE) + max(_FIT_FORWARD) + 0.01
+    idx = model.tree.query_ball_point(chair._local(o), reach)
+    pts = model.samples[idx] @ chair.R.T + chair.t
+    pts = pts[(pts[:, 2] > z_lo) & (pts[:, 2] < z_hi)]
+    yaw0 = math.atan2(T_seat[1, 0], T_seat[0, 0])
+    side = np.array(_FIT_SIDE)
+    fwd = np.array(_FIT_FORWARD)
+    options = []
+    for dyaw in _FIT_YAWS:
+        a = yaw0 + math.radians(dyaw)
+        c, s = math.cos(a), math.sin(a)
+        rel = pts[:, :2] - o[:2]
+        lx, ly = rel @ [c, s], rel @ [-s, c]
+        near = (np.abs(lx) < half[0] + max(_FIT_FORWARD) + _FIT_MARGIN) & \
+            (np.abs(ly) < half[1] + max(_FIT_SIDE) + _FIT_MARGIN)
+        lx, ly = lx[near], ly[near]
+        # How far the nearest sample is outside the box for each shift (the larger of its x and
+        # y distances to the box's sides; <= 0 inside), capped where it no longer matters.
+        margin = np.full((len(fwd), len(side)), _FIT_MARGIN)
+        for k in range(0, len(lx), 4096):
+            ex = np.abs(lx[k:k + 4096, None] - fwd[None]) - half[0]                   # (m, F)
+            ey = np.abs(ly[k:k + 4096, None] - side[None]) - half[1]                  # (m, S)
+            margin = np.minimum(margin, np.maximum(ex[:, :, None], ey[:, None, :]).min(axis=0))
+        for fi, si in zip(*np.nonzero(margin > 0)):
+            cost = abs(dyaw) / 4.0 + abs(side[si]) / 0.01 + fwd[fi] / 0.01
+            options.append((-margin[fi, si], cost, a, side[si], fwd[fi]))
+    # Some room all round; then no further off the back than needed (room sought first pushed
+    # bears off slanted backs, whose tops come nearer than the 1 cm left behind them, and a bear
+    # 4 cm in front of a back does not lean on it); then the most room (up to 9 mm), then the
+    # least correction.
+    options.sort(key=lambda t: (-t[0] < _FIT_MIN_ROOM, t[4], t[0], t[1]))
+    for _, _, a, sd, fw in options:
+        T = T_seat.copy()
+        T[:3, :3] = _rz(a)
+        T[:2, 3] += fw * np.array([math.cos(a), math.sin(a)]) + sd * np.array([-math.sin(a), math.cos(a)])
+        top = top0
+        if sd or fw:
+            top = chair.seat_top(T[:2, 3], top0 + _RAY_ABOVE)
+            if top is None:
+                continue
+            T[2, 3] = top + _SEAT_CLEARANCE
+            # Where the seat is higher or lower the box moves with it: checked again there.
+            if abs(top - top0) > 0.005 and chair.box_hits(T, np.r_[-half, _SEAT_ZONE - _SEAT_CLEARANCE],
+                                                          np.r_[half, size[2]]):
+                continue
+        return T, top
+    return None
+
+
+class _PostureTable:
+    """The place postures of :func:`plan_seating` (crouch ``C``, lean ``P``, hip shift ``H``, leg
+    angles ``Q`` within the limits) with everything about them that does not depend on the arms,
+    in the base frame: the torso ``T_tb``, the shoulders, the trunk and leg capsules and their
+    share of the centre of mass."""
+
+    def __init__(self) -> None:
         crouches = np.arange(0.0, 0.081, 0.01)
         leans = np.deg2rad(np.arange(0.0, 50.1, 2.5))
         # Hips behind the ankles balance a forward lean, as a person reaching over a table does.
         shifts = np.array(_HIP_SHIFTS)
-        Cg, Pg, Hg = (a.ravel() for a in np.meshgrid(crouches, leans, shifts, indexing="ij"))
-        Q = NAO.leg_posture(Cg, Pg, Hg)
+        C, P, H = (a.ravel() for a in np.meshgrid(crouches, leans, shifts, indexing="ij"))
+        Q = NAO.leg_posture(C, P, H)
         lo, hi = _limits_of(LEG_JOINTS)
         okp = np.isfinite(Q).all(axis=1) & ((Q >= lo) & (Q <= hi)).all(axis=1)
-        Cg, Pg, Hg, Q = Cg[okp], Pg[okp], Hg[okp], Q[okp]
-        # Shoulders in the base frame for each posture (the base frame only turns with the stance).
+        self.C, self.P, self.H, self.Q = C[okp], P[okp], H[okp], Q[okp]
         zero = np.zeros(3)
-        T_tb = np.stack([NAO._leg_chain(zero, q)[3] for q in Q])                 # torso in base frame
-        shoulders = {s: T_tb[:, :3, :3] @ (NAO.shoulder * [1, _SY[s], 1]) + T_tb[:, :3, 3] for s in "LR"}
-        table = (Cg, Pg, Hg, Q, T_tb, shoulders)
-        for a in (Cg, Pg, Hg, Q, T_tb, *shoulders.values()):
+        zarm = np.zeros(5)
+        self.T_tb = np.stack([NAO._leg_chain(zero, q)[3] for q in self.Q])
+        self.shoulders = {s: self.T_tb[:, :3, :3] @ (NAO.shoulder * [1, _SY[s], 1]) + self.T_tb[:, :3, 3] for s in "LR"}
+        caps = [[c for c in NAO._capsules(zero, q, zarm, zarm) if not c.name.startswith(_ARM_PARTS)] for q in self.Q]
+        self.trunk_names = tuple(c.name for c in caps[0])
+        self.trunk_radii = np.array([c.radius for c in caps[0]])
+        self.trunk = np.stack([[np.stack([c.p0, c.p1]) for c in cs] for cs in caps])   # (np, k, 2, 3)
+        # The centre of mass of everything but the arms (mass-weighted sum), base frame.
+        m = _MASS
+        acc = []
+        for q, T in zip(self.Q, self.T_tb):
+            ank, knee, hip, _ = NAO._leg_chain(zero, q)
+            R, o = T[:3, :3], T[:3, 3]
+            a = m["torso"] * (R @ [0.0, 0.0, 0.043] + o) + m["head"] * (R @ [0.0, 0.0, NAO.neck_z + 0.05] + o)
+            for i in range(2):
+                foot = ank[i].copy()
+                foot[2] = 0.02
+                a = a + m["hip"] * hip[i] + m["thigh"] * (hip[i] + knee[i]) / 2 + m["tibia"] * (knee[i] + ank[i]) / 2 \
+                    + m["foot"] * foot
+            acc.append(a)
+        self.com_trunk = np.array(acc)
+        self.mass = m["torso"] + m["head"] + 2 * sum(m[k] for k in ("shoulder", "upper_arm", "forearm", "hand", "hip",
+                                                                    "thigh", "tibia", "foot"))
+        self.support = _convex_hull_2d(np.vstack(NAO._feet(np.zeros(3))))
+        for a in (self.C, self.P, self.H, self.Q, self.T_tb, self.trunk, self.com_trunk, *self.shoulders.values()):
             a.setflags(write=False)
-        _POSTURES = table
+
+
+_HIP_SHIFTS = (0.0, -0.02, -0.04)
+_ARM_PARTS = ("upper_arm", "forearm", "hand")
+_ARM_NAMES = tuple(f"{p}_{s}" for s in "LR" for p in _ARM_PARTS)
+_ARM_RADII = np.array([_R_UPPER, _R_FORE, _R_HAND] * 2)
+_POSTURES: _PostureTable | None = None
+
+
+def _posture_table() -> _PostureTable:
+    """The :class:`_PostureTable`, computed once."""
+    global _POSTURES
+    if _POSTURES is None:
+        _POSTURES = _PostureTable()
     return _POSTURES
+
+
+def _to_world(caps_base: np.ndarray, base: np.ndarray, Rb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Capsule ends ``(n, k, 2, 3)`` in the base frames of ``base (n, 3)`` (all with the rotation
+    ``Rb``) to the world: ``(P0, P1)``, (n, k, 3) each."""
+    W = caps_base @ Rb.T
+    W[..., :2] += base[:, None, None, :2]
+    return W[:, :, 0], W[:, :, 1]
+
+
+def _arm_capsules(qL, qR, R_t, o_t):
+    """Upper arm, forearm and hand capsules of both arms (order ``_ARM_NAMES``), world, for
+    arm angles ``(n, 5)`` and torso poses ``R_t (n, 3, 3)``, ``o_t (n, 3)``: as
+    :meth:`Nao._capsules`."""
+    P0, P1 = [], []
+    for side, q in (("L", qL), ("R", qR)):
+        S, E, W, H = (np.einsum("nij,nj->ni", R_t, X) + o_t for X in NAO._arm_points(side, q)[:4])
+        beyond = H + (H - W) / np.linalg.norm(H - W, axis=1, keepdims=True) * 0.03
+        P0 += [S, E, W]
+        P1 += [E, W, beyond]
+    return np.stack(P0, 1), np.stack(P1, 1)
+
+
+def _balanced_batch(table: _PostureTable, J: np.ndarray, qL: np.ndarray, qR: np.ndarray,
+                    margin: float = 0.01) -> np.ndarray:
+    """:meth:`Nao._balanced` for postures ``J`` and arm angles ``(n, 5)``, in the base frame."""
+    m = _MASS
+    R, o = table.T_tb[J, :3, :3], table.T_tb[J, :3, 3]
+    acc = table.com_trunk[J].copy()
+    for side, q in (("L", qL), ("R", qR)):
+        S, E, W, H = NAO._arm_points(side, q)[:4]
+        arm = m["shoulder"] * S + m["upper_arm"] * (S + E) / 2 + m["forearm"] * (E + W) / 2 + m["hand"] * (W + H) / 2
+        acc += np.einsum("nij,nj->ni", R, arm) + (m["shoulder"] + m["upper_arm"] + m["forearm"] + m["hand"]) * o
+    com = acc[:, :2] / table.mass
+    return _signed_distance_convex(com, table.support) <= -margin
 
 
 def _bear_hand_targets(T_b, hands_bear, palms_bear):
@@ -1930,50 +2307,96 @@ def _bear_hand_targets(T_b, hands_bear, palms_bear):
             {s: T_b[:3, :3] @ palms_bear[s] for s in "LR"})
 
 
-def _carry(base, T_bear, hands_bear, palms_bear, size, chair):
-    """The carry posture at ``base``: legs straight, the bear ahead of the torso at chest height
-    (or raised to clear the seat). Returns (T_bear_carry, qL, qR) or a reason."""
+def _box_lo_hi(size, bottom: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    return np.array([-size[0] / 2, -size[1] / 2, bottom]), np.array([size[0] / 2, size[1] / 2, size[2]])
+
+
+def _carry(base, back_off, T_rel, top, hands_bear, palms_bear, size, chair):
+    """The carry posture at ``base``: legs straight, the bear ahead of the torso at chest height,
+    or raised (``_CARRY_LIFT``) until its box clears the chair both there and all along the
+    final step of ``back_off`` metres, and the body is clear of the chair. Returns
+    ``(T_bear_carry, qL, qR)`` or a reason."""
     q0 = np.zeros(3)
     T_t = NAO._leg_chain(base, q0)[3]
-    lo = np.array([-size[0] / 2, -size[1] / 2, 0.0])
-    hi = np.array([size[0] / 2, size[1] / 2, size[2]])
+    lo, hi = _box_lo_hi(size)
     z_chest = T_t[2, 3] + _CARRY_HAND_Z - hands_bear["L"][2]
-    z = max(z_chest, T_bear[2, 3] + _DESCENT)
-    for f in _CARRY_FORWARD:
-        T_c = T_bear.copy()
-        T_c[:2, 3] = T_t[:2, 3] + f * T_t[:2, 0] / np.linalg.norm(T_t[:2, 0])
+    z0 = max(z_chest, T_rel[2, 3] + _DESCENT)
+    heading = T_t[:2, 0] / np.linalg.norm(T_t[:2, 0])
+    options = [(z0 + dz, f) for dz in _CARRY_LIFT for f in _CARRY_FORWARD]
+    # Both arms' IK for every option at once; the options are then checked in order.
+    poses = []
+    for z, f in options:
+        T_c = T_rel.copy()
+        T_c[:2, 3] = T_t[:2, 3] + f * heading
         T_c[2, 3] = z
-        targets, palms = _bear_hand_targets(T_c, hands_bear, palms_bear)
-        q = {}
-        for s in "LR":
-            q[s] = NAO._ik_torso(s, T_t[:3, :3].T @ (targets[s] - T_t[:3, 3]), T_t[:3, :3].T @ palms[s], None, 0.3,
-                                 0.005)
-        if q["L"] is None or q["R"] is None:
+        poses.append(T_c)
+    q, ok = {}, np.ones(len(poses), dtype=bool)
+    Rt = T_t[:3, :3]
+    for s in "LR":
+        tg = np.array([Rt.T @ (T_c[:3, :3] @ hands_bear[s] + T_c[:3, 3] - T_t[:3, 3]) for T_c in poses])
+        pl = np.array([Rt.T @ (T_c[:3, :3] @ palms_bear[s]) for T_c in poses])
+        q[s], ok_s = NAO._ik_batch(s, tg, pl, 0.005)
+        # An arm stretched to its limit in the carry could not follow the bear anywhere.
+        ok &= ok_s & (np.linalg.norm(tg - NAO.shoulder * [1.0, _SY[s], 1.0], axis=1) <= NAO.reach_max - _CARRY_SLACK)
+    steps = np.arange(0.0, back_off + 1e-9, 0.02)
+    if len(steps) == 0 or steps[-1] < back_off - 1e-9:
+        steps = np.append(steps, back_off)
+    for n in np.flatnonzero(ok):
+        T_c = poses[n]
+        sweep_ok = True
+        for d in steps:
+            T_s = T_c.copy()
+            T_s[:2, 3] -= d * heading
+            if chair.box_hits(T_s, lo, hi):
+                sweep_ok = False
+                break
+        if not sweep_ok:
             continue
-        if chair.box_hits(T_c, lo, hi):
+        clear, _ = chair.capsule_clearance(NAO._capsules(base, q0, q["L"][n], q["R"][n]), skip=_SKIP_PARTS,
+                                           exact_below=0.0)
+        if clear < 0:
             continue
-        return T_c, q["L"], q["R"]
+        return T_c, q["L"][n], q["R"][n]
     return REASON_CARRY
 
 
-def _motion(base, carry, place_posture, T_bear, hands_bear, palms_bear, size, chair):
-    """Check the placing motion; returns (trajectory, bear positions, min clearance) or a reason."""
+def _motion(base, carry, place_posture, T_rel, top, hands_bear, palms_bear, size, chair):
+    """Check the placing motion: the bear on a straight line from the carry pose to the lowest
+    point above its release point (at least 2 cm up) from which that line is clear of the chair,
+    then straight down, 1 cm steps; returns (trajectory (n, 13), bear positions (n, 3) world,
+    min clearance m) or a reason."""
     T_c, qL, qR = carry
-    pre = T_bear[:3, 3] + [0.0, 0.0, _DESCENT]
     p0 = T_c[:3, 3]
-    n1, n2 = 20, 4
-    pts = [p0 + (pre - p0) * t for t in np.linspace(0.0, 1.0, n1 + 1)]
-    pts += [pre + (T_bear[:3, 3] - pre) * t for t in np.linspace(0.0, 1.0, n2 + 1)[1:]]
-    pts = np.array(pts)
-    # The body takes the place posture while the bear travels to the pre-place point and holds
-    # it during the descent, when the arms are the most stretched.
-    u = np.minimum(1.0, np.arange(len(pts)) / n1)
+    p2 = T_rel[:3, 3]
+    lo, hi = _box_lo_hi(size)
+
+    def path(z_entry):
+        p1 = np.array([p2[0], p2[1], z_entry])
+        n1 = max(1, math.ceil(np.linalg.norm(p1 - p0) / _PATH_STEP - 1e-9))
+        n2 = max(2, math.ceil((p1[2] - p2[2]) / _PATH_STEP - 1e-9))
+        return n1, np.vstack([p0 + (p1 - p0) * np.linspace(0.0, 1.0, n1 + 1)[:, None],
+                              p1 + (p2 - p1) * np.linspace(0.0, 1.0, n2 + 1)[1:, None]])
+
+    # Straight toward the lowest point above the release from which the bear can go straight
+    # down (it enters between armrests from above): the less it is lifted, the less the arms,
+    # leaning over the seat, must reach up.
+    for z_entry in np.arange(p2[2] + _DESCENT, p0[2] + 1e-9, _PATH_STEP).tolist() + [p0[2]]:
+        z_entry = max(z_entry, p2[2] + _DESCENT)
+        n1, pts = path(z_entry)
+        T_b = T_rel.copy()
+        clear = True
+        for p in pts[1:n1 + 1]:
+            T_b[:3, 3] = p
+            if chair.box_hits(T_b, lo, hi):
+                clear = False
+                break
+        if clear:
+            break
+    # The body takes the place posture in proportion to the way the bear has come.
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    u = arc / arc[-1] if arc[-1] > 0 else np.ones(len(pts))
     crouch, lean, shift = place_posture
     legs = NAO.leg_posture(u * crouch, u * lean, u * shift)
-    lo = np.array([-size[0] / 2, -size[1] / 2, 0.0])
-    hi = np.array([size[0] / 2, size[1] / 2, size[2]])
-    lo_descent = lo.copy()
-    lo_descent[2] = _DESCENT + _SEAT_CLEARANCE
     traj, min_clear = [], np.inf
     q = {"L": qL, "R": qR}
     jump = 0.6   # rad per step: more means the IK changed branch, not a motion
@@ -1981,7 +2404,7 @@ def _motion(base, carry, place_posture, T_bear, hands_bear, palms_bear, size, ch
         if not NAO.within_limits(LEG_JOINTS, ql):
             return REASON_MOTION_REACH
         T_t = NAO._leg_chain(base, ql)[3]
-        T_b = T_bear.copy()
+        T_b = T_rel.copy()
         T_b[:3, 3] = p
         targets, palms = _bear_hand_targets(T_b, hands_bear, palms_bear)
         for s in "LR":
@@ -1997,8 +2420,10 @@ def _motion(base, carry, place_posture, T_bear, hands_bear, palms_bear, size, ch
         if clear < 0:
             return REASON_BODY_COLLISION + f" (its {part} during the placing motion)"
         min_clear = min(min_clear, clear)
-        descending = k > n1
-        if chair.box_hits(T_b, lo_descent if descending else lo, hi):
+        # In the last 2 cm of the descent the bear may touch the seat: its box is checked above
+        # the seat zone only.
+        lo[2] = max(0.0, top + _SEAT_ZONE - p[2]) if p[2] < p2[2] + _DESCENT + 1e-9 else 0.0
+        if chair.box_hits(T_b, lo, hi):
             return REASON_BEAR_COLLISION + f" (step {k} of {len(pts) - 1})"
         traj.append(np.concatenate([ql, q["L"], q["R"]]))
     return np.array(traj), pts, min_clear

@@ -238,8 +238,12 @@ class SimulatedTwin:
     workcell : Workcell
         Layout of the table, the arm and NAO's start.
     density : float
-        The object's density for its weight, kg/m^3 (default 400: light wood or a hollow plastic
-        moulding; the imagination's density does not matter for the arm, the weight does).
+        The density of the object's material for its weight, kg/m^3 (default 950,
+        polypropylene; the imagination's density does not matter for the arm, the weight does).
+    wall : float or None
+        Children's furniture is moulded with hollow walls, so the weight is
+        ``density * min(volume, area * wall)``, metres (default 1.5 mm: about 2 kg for a 0.64 m
+        cube chair, as moulded ones weigh). None: a solid object, ``density * volume``.
     noise : DepthNoise, optional
         The camera's depth noise; default ``DepthNoise()``.
     bear : TeddyBear, optional
@@ -250,7 +254,8 @@ class SimulatedTwin:
     """
 
     def __init__(self, mesh: Any, *, handles: Sequence[Any] = (), rotation: Any = None,
-                 workcell: Workcell = DEFAULT_WORKCELL, density: float = 400.0, noise: Any = None,
+                 workcell: Workcell = DEFAULT_WORKCELL, density: float = 950.0, wall: float | None = 0.0015,
+                 noise: Any = None,
                  bear: Any = None, seed: int = 0):
         from ..mesh import DEFAULT_DENSITY, Mesh, load_mesh
         from ..perception.camera import DepthNoise, _seed
@@ -261,6 +266,8 @@ class SimulatedTwin:
             raise InputError(f"workcell must be a Workcell, got {type(workcell).__name__}")
         if not (isinstance(density, (int, float)) and math.isfinite(density) and 10.0 <= density <= 20000.0):
             raise InputError(f"density must be in [10, 20000] kg/m^3, got {density!r}")
+        if wall is not None and not (isinstance(wall, (int, float)) and math.isfinite(wall) and 1e-4 <= wall <= 0.1):
+            raise InputError(f"wall must be None or a thickness in [0.0001, 0.1] m, got {wall!r}")
         if noise is not None and not isinstance(noise, DepthNoise):
             raise InputError(f"noise must be a DepthNoise or None, got {type(noise).__name__}")
         self.seed = _seed(seed)
@@ -268,7 +275,10 @@ class SimulatedTwin:
         self.workcell = workcell
         self.loaded = mesh if isinstance(mesh, Mesh) else load_mesh(mesh)
         self.handles = tuple(_check_handles(handles))
-        self.object_mass = float(self.loaded.mass_properties.mass) * float(density) / DEFAULT_DENSITY
+        volume = float(self.loaded.mass_properties.mass) / DEFAULT_DENSITY
+        if wall is not None:
+            volume = min(volume, float(self.loaded.to_trimesh().area) * float(wall))
+        self.object_mass = volume * float(density)
         self.noise = noise
         self.events: list[_Event] = []
         self._place = place_on_table
