@@ -174,3 +174,33 @@ def test_the_sitter_meets_a_decimated_model_of_one_piece():
     np.testing.assert_allclose(out.bounds, ball.bounds, atol=0.005)  # the ball, to within 5 mm
     load_mesh(out)  # one object
     assert len(model.faces) == 20480 + 80  # the model itself is left as it was
+
+
+def test_a_move_that_fails_halfway_stops_the_run_but_one_that_never_started_does_not(monkeypatch):
+    from types import SimpleNamespace
+
+    from chairprep.errors import PlanningError, RobotError
+    from chairprep.prepare import _run_moves
+
+    class Arm:
+        def __init__(self):
+            self.q = np.zeros(7)
+
+        def joint_positions(self):
+            return self.q.copy()
+
+    def fails_after(moved):
+        def execute(arm, *args, **kwargs):
+            if moved:
+                arm.q = arm.q + 0.3  # the approach ran, then the next plan failed
+            raise PlanningError("no way on")
+        return execute
+
+    move = SimpleNamespace(T_from=np.eye(4), T_to=np.eye(4))
+    robots = SimpleNamespace(arm=Arm())
+    monkeypatch.setattr(M, "execute_pick_place", fails_after(True))
+    with pytest.raises(RobotError, match="halfway"):
+        _run_moves(robots, None, None, [move], None, [], WC, 0, {})
+    monkeypatch.setattr(M, "execute_pick_place", fails_after(False))
+    with pytest.raises(PlanningError):
+        _run_moves(robots, None, None, [move], None, [], WC, 0, {})

@@ -796,7 +796,15 @@ def _run_moves(robots, panda, model: trimesh.Trimesh, moves: list, plan_from, de
     done, T = 0, np.eye(4) if not moves else moves[0].T_from
     while moves:
         move = moves[0]
-        info = manipulation.execute_pick_place(robots.arm, panda, model, move, workcell=workcell, seed=seed)
+        q_start = robots.arm.joint_positions()
+        try:
+            info = manipulation.execute_pick_place(robots.arm, panda, model, move, workcell=workcell, seed=seed)
+        except PlanningError as exc:
+            if np.abs(robots.arm.joint_positions() - q_start).max() < 1e-6:
+                raise  # nothing moved: no plan, and the run may go on without this move
+            # Halfway through a move the arm stands next to the object, maybe with it in hand:
+            # nothing after this can start from there.
+            raise RobotError(f"the arm stopped halfway through a pick-and-place: {exc}") from exc
         d.setdefault("grasped_handles", []).append(info["handle"])
         d.setdefault("descents", []).append(info["descent"])
         done += 1

@@ -440,12 +440,17 @@ def execute_pick_place(arm, panda: franka.Panda, model: trimesh.Trimesh, move: P
     # Fingers that backed out along a steep approach can still be within the object margin (the
     # bar runs along the way out): then the hand goes on along the same line until they are not.
     for k in range(1, _BACK_OUT_LIMIT + 1):
-        paths["back_out"] = franka.cartesian_path(panda, around_after, q_release,
-                                                  T_release @ _translation([0, 0, -k * _PREGRASP]),
-                                                  steps=20 * k, ignore_links_for_obstacles=_FINGER_LINKS)
+        try:
+            paths["back_out"] = franka.cartesian_path(panda, around_after, q_release,
+                                                      T_release @ _translation([0, 0, -k * _PREGRASP]),
+                                                      steps=20 * k, ignore_links_for_obstacles=_FINGER_LINKS)
+        except PlanningError:
+            if k == 1:
+                raise
+            break  # the longer line is blocked (the wrist folds into itself): no way out along it
         if around_after.is_valid(paths["back_out"].waypoints[-1]):
             break
-    else:
+    if not around_after.is_valid(paths["back_out"].waypoints[-1]):
         raise PlanningError(f"the hand does not get clear of the object backing out {_BACK_OUT_LIMIT * _PREGRASP:.2f} m "
                             f"from handle {move.grasp.handle_id}")
     arm.follow(paths["back_out"].interpolate())
