@@ -67,12 +67,11 @@ def write_calibration_set(src, dst: Path):
             continue
         fit = mesh.metadata["fit_handles"]
         rel = f"meshes/{obj.name}.obj"
-        mesh.export(dst / rel, file_type="obj", include_normals=False, include_texture=False)
+        datasets._write_obj(dst / rel, mesh)
         entries.append({
             "name": obj.name, "mesh": rel, "label": "chair", "kind": "calibration",
             "upright": {"rotation": np.eye(3).tolist(), "height": 0.0},
-            "handles": [{"rotation": h.pose[:3, :3].tolist(), "position": h.pose[:3, 3].tolist(),
-                         "size": h.size.tolist(), "tag_size": h.tag_size, "tag_id": h.tag_id} for h in handles],
+            "handles": datasets._handle_entries(handles),
             "metadata": {"source": str(obj.mesh_path), "scale": fit["scale"], "seat_height": fit["seat_height"],
                          "height": fit["height"], "mount_gaps": fit["mount_gaps"],
                          "T_chair_from_file": np.asarray(fit["T_chair_from_file"]).tolist()},

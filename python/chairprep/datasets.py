@@ -609,6 +609,17 @@ def _dumps(x, indent: str = "") -> str:
     return json.dumps(x, allow_nan=False)
 
 
+def _handle_entries(handles) -> list[dict]:
+    """Manifest entries of handles (anything with ``pose``, ``size`` and optionally ``tag_size``
+    and ``tag_id``, like :class:`chairprep.objects.generate.Handle`)."""
+    return [{"rotation": np.asarray(h.pose, dtype=np.float64)[:3, :3].tolist(),
+             "position": np.asarray(h.pose, dtype=np.float64)[:3, 3].tolist(),
+             "size": np.asarray(h.size, dtype=np.float64).tolist(),
+             "tag_size": None if getattr(h, "tag_size", None) is None else float(h.tag_size),
+             "tag_id": None if getattr(h, "tag_id", None) is None else int(h.tag_id)}
+            for h in handles]
+
+
 def _write_obj(path: Path, mesh: trimesh.Trimesh) -> None:
     """Vertices with repr() digits, so that reading them back gives bit-identical float64s."""
     v = np.asarray(mesh.vertices, dtype=np.float64)
@@ -685,13 +696,7 @@ def write_generated(path, kinds=None, per_kind=1, seed: int = 0, overwrite: bool
                  "kind": obj.kind}
         handles = list(getattr(obj, "handles", None) or ())
         if handles:
-            entry["handles"] = [
-                {"rotation": np.asarray(h.pose, dtype=np.float64)[:3, :3].tolist(),
-                 "position": np.asarray(h.pose, dtype=np.float64)[:3, 3].tolist(),
-                 "size": np.asarray(h.size, dtype=np.float64).tolist(),
-                 "tag_size": None if getattr(h, "tag_size", None) is None else float(h.tag_size),
-                 "tag_id": None if getattr(h, "tag_id", None) is None else int(h.tag_id)}
-                for h in handles]
+            entry["handles"] = _handle_entries(handles)
         entry["metadata"] = {"params": obj.params, "seat_height": obj.seat_height, "front": obj.front}
         entries.append(_jsonable(entry))
     manifest = {"format": FORMAT, "version": VERSION, "name": root.resolve().name,

@@ -210,11 +210,10 @@ def _object_pixels(frame, workcell: Workcell) -> tuple[np.ndarray, np.ndarray]:
     return pixels, frame.valid & near & inside & (pixels[..., 2] > _TABLE_CLEARANCE)
 
 
-def _seen_points(frame, workcell: Workcell) -> np.ndarray:
-    """(n, 3) world points of what one depth image shows of the object (:func:`_object_pixels`),
-    on a 1 cm grid, without isolated specks (fewer than 3 points in a cell): specks of noise
-    would stretch a convex hull."""
-    pixels, mask = _object_pixels(frame, workcell)
+def _seen_points(pixels: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """(n, 3) world points of what one depth image shows of the object (``pixels`` and ``mask``
+    of :func:`_object_pixels`), on a 1 cm grid, without isolated specks (fewer than 3 points in
+    a cell): specks of noise would stretch a convex hull."""
     points = pixels[mask]
     if len(points) == 0:
         return points.reshape(0, 3)
@@ -226,10 +225,10 @@ def _seen_points(frame, workcell: Workcell) -> np.ndarray:
     return sums[keep] / counts[keep, None]
 
 
-def _runs_off(frame, workcell: Workcell) -> list[np.ndarray]:
-    """Where the object runs off the image: for each image border that at least 20 of its
-    pixels touch (within 4 pixels), their mean world point."""
-    pixels, mask = _object_pixels(frame, workcell)
+def _runs_off(pixels: np.ndarray, mask: np.ndarray) -> list[np.ndarray]:
+    """Where the object runs off the image (``pixels`` and ``mask`` of :func:`_object_pixels`):
+    for each image border that at least 20 of its pixels touch (within 4 pixels), their mean
+    world point."""
     h, w = mask.shape
     out = []
     bands = [(slice(0, 4), slice(None)), (slice(h - 4, h), slice(None)), (slice(None), slice(0, 4)),
@@ -288,8 +287,13 @@ class _Surroundings:
     def plan(self, q_now: np.ndarray, q_goal: np.ndarray, seed: int):
         from .robots import franka
 
-        for k, scene in enumerate([self.scene] + ([self._scene(self.points, False)] if self.points is not None else [])
-                                  + self._scenes):
+        def scenes():
+            yield self.scene
+            if self.points is not None:
+                yield self._scene(self.points, False)  # built only when the arm is in the shadows
+            yield from self._scenes
+
+        for k, scene in enumerate(scenes()):
             if scene.is_valid(q_now):
                 self.fallbacks += k > 0
                 return franka.plan(scene, q_now, q_goal, seed=seed)
@@ -323,9 +327,10 @@ def _overview(d: dict, robots, panda, workcell: Workcell, seed: int):
             missed += 1
             continue
         frames.append(robots.camera.capture())
-        around.add(_seen_points(frames[-1], workcell))
+        pixels, mask = _object_pixels(frames[-1], workcell)
+        around.add(_seen_points(pixels, mask))
         if len(frames) == 1:
-            targets = _runs_off(frames[0], workcell)
+            targets = _runs_off(pixels, mask)
     points = around.points
     d.update(images=len(frames), missed_looks=missed, points=0 if points is None else len(points))
     if points is None or len(points) < 20:
@@ -457,21 +462,22 @@ def _scan(robots, panda, workcell: Workcell, around: _Surroundings, center, seed
         raise _Stop("failed", f"the arm reaches only {len(views)} scan viewpoints around the object "
                               f"(at least {min_views} are needed): it is too far from the arm")
     frames, plan_time, skipped, stopped = [], 0.0, 0, 0
-    for T_view, q_view in views + [(None, np.asarray(workcell.arm_park, dtype=np.float64))]:
-        if T_view is not None and not around.scene.is_valid(q_view):
+    for _, q_view in views:
+        if not around.scene.is_valid(q_view):
             skipped += 1
             continue
         t = time.perf_counter()
         path = around.plan(robots.arm.joint_positions(), q_view, seed)
         plan_time += time.perf_counter() - t
-        if T_view is None:
-            robots.arm.follow(path.interpolate())
-        elif not _move_or_retreat(robots.arm, path):
+        if not _move_or_retreat(robots.arm, path):
             stopped += 1
             continue
-        if T_view is not None:
-            frames.append(robots.camera.capture())
-            around.add(_seen_points(frames[-1], workcell))
+        frames.append(robots.camera.capture())
+        around.add(_seen_points(*_object_pixels(frames[-1], workcell)))
+    t = time.perf_counter()
+    home = around.plan(robots.arm.joint_positions(), np.asarray(workcell.arm_park, dtype=np.float64), seed)
+    plan_time += time.perf_counter() - t
+    robots.arm.follow(home.interpolate())
     details.update(planning_seconds=plan_time, skipped_views=skipped, stopped_views=stopped,
                    fallback_moves=around.fallbacks)
     if around.points is not None:

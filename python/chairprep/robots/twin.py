@@ -257,7 +257,7 @@ class SimulatedTwin:
                  workcell: Workcell = DEFAULT_WORKCELL, density: float = 950.0, wall: float | None = 0.0015,
                  noise: Any = None,
                  bear: Any = None, seed: int = 0):
-        from ..mesh import DEFAULT_DENSITY, Mesh, load_mesh
+        from ..mesh import Mesh, load_mesh
         from ..perception.camera import DepthNoise, _seed
         from ..perception.scene import place_on_table
         from ..perception.tags import _check_handles
@@ -275,7 +275,7 @@ class SimulatedTwin:
         self.workcell = workcell
         self.loaded = mesh if isinstance(mesh, Mesh) else load_mesh(mesh)
         self.handles = tuple(_check_handles(handles))
-        volume = float(self.loaded.mass_properties.mass) / DEFAULT_DENSITY
+        volume = float(self.loaded.mass_properties.volume)
         if wall is not None:
             volume = min(volume, float(self.loaded.to_trimesh().area) * float(wall))
         self.object_mass = volume * float(density)
