@@ -21,9 +21,10 @@ register the scans -- tags, else the commanded motion, then ICP -- and fuse them
   first estimate came from the tags or the commanded motion.
 * **Time** of every stage (``timings``: place, scan, reconstruct, stable poses, tags,
   registration, fusion) and the total; target < 15 s per object.
-* **Functional pose**: :func:`chairprep.imagine` on (a) the incomplete model without its specks
-  (as ``baselines.incomplete_imagination`` does), (b) the complete model, (c) the true mesh as
-  placed in scan 1. All three have world frame 1 as their file frame, so each functional pose is
+* **Functional pose**: :func:`chairprep.imagine` on (a) the incomplete model and (b) the complete
+  model, both as ``chairprep prepare`` imagines on them (the sitter meets their decimated
+  triangles, ``collider_faces=SITTING_FACES``, and the pose they were seen in is kept
+  as a stable pose), and (c) the true mesh as placed in scan 1, with ``imagine``'s defaults. All three have world frame 1 as their file frame, so each functional pose is
   judged against the annotation transported into world frame 1: ``R_ann_w1 = R_ann R_scene1^T``
   (``R_ann`` = identity for the generated chairs, which are generated upright; rows 1:4 of
   ``NAME_annotation.csv`` for the reference chairs), ``z_ann_w1 = -min_v (R_ann_w1 v)_z`` over
@@ -35,9 +36,14 @@ register the scans -- tags, else the commanded motion, then ICP -- and fuse them
 
 Objects: ``generate(kind, 0)`` for the 5 chair kinds of ``chairprep.objects.generate.KINDS``
 (with their tagged handles), and the reference chairs ``chair_0890`` / ``0891`` / ``0892`` of
-``../shared/data/calibration`` when present (no handles: the commanded motion seeds ICP). Each
-object is given in its own file frame; initial orientations are
-``Rotation.random(random_state=k)`` for k = 1..``--poses``.
+``../shared/data/calibration`` when present. The reference chairs are adult-size (0.8-1.2 m);
+the system scans a tabletop object with a wrist camera that a Panda at the table's edge moves,
+so by default they are scaled to child size as the robot benchmark does
+(:func:`chairprep.objects.fit_handles`: 0.55 m tall, four tagged handles under the seat; a chair
+with no room for handles is scaled alone and registered without tags). ``--full-size`` runs
+them at their own size, without handles, on a table 2.5 times their size. Each object is given
+in its own frame; initial orientations are ``Rotation.random(random_state=k)`` for
+k = 1..``--poses``.
 
 Run from the repository root (chairprep installed)::
 
@@ -69,6 +75,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_util import jsonable, load_average  # noqa: E402
 
 import chairprep  # noqa: E402
+from chairprep.errors import InputError  # noqa: E402
+from chairprep.objects import CHILD_HEIGHT, fit_handles  # noqa: E402
 from chairprep.objects.generate import KINDS, generate  # noqa: E402
 from chairprep.perception import chamfer_distance  # noqa: E402
 from chairprep.perception.active import (  # noqa: E402
@@ -77,6 +85,7 @@ from chairprep.perception.active import (  # noqa: E402
     coverage,
     exterior_surface_samples,
 )
+from chairprep.prepare import SITTING_FACES  # noqa: E402
 from chairprep.poses import functional_pose_correct  # noqa: E402
 
 CALIBRATION = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "calibration"
@@ -93,7 +102,7 @@ MODELS = ("incomplete", "complete", "ground_truth")
 # --------------------------------------------------------------------------------------------
 
 
-def objects(names: list[str] | None) -> list[dict]:
+def objects(names: list[str] | None, full_size: bool = False) -> list[dict]:
     """The benchmark's objects: ``name``, ``mesh`` (file frame), ``handles``, ``R_ann`` (file frame
     to upright), ``source``."""
     out = []
@@ -112,8 +121,20 @@ def objects(names: list[str] | None) -> list[dict]:
             continue
         original = trimesh.load(folder / f"{chair}.obj", force="mesh")
         mesh = trimesh.Trimesh(original.vertices, original.faces, process=False)
-        rows = np.loadtxt(folder / f"{chair}_annotation.csv", delimiter=",")
-        out.append({"name": chair, "mesh": mesh, "handles": (), "R_ann": rows[1:4], "source": str(folder)})
+        R_ann = np.loadtxt(folder / f"{chair}_annotation.csv", delimiter=",")[1:4]
+        if not full_size:
+            # Child size, with handles: the chair as the robot meets it (see the module notes).
+            try:
+                mesh, handles = fit_handles(mesh, R_ann)
+            except InputError as e:
+                print(f"{chair}: no handles fitted ({e}); scaled to child size without them", flush=True)
+                scale = CHILD_HEIGHT / float(np.ptp((np.asarray(mesh.vertices) @ R_ann.T)[:, 2]))
+                mesh = trimesh.Trimesh(np.asarray(mesh.vertices) @ R_ann.T * scale, mesh.faces, process=False)
+                handles = ()
+            out.append({"name": chair, "mesh": mesh, "handles": tuple(handles), "R_ann": np.eye(3),
+                        "source": f"{folder}, scaled to {CHILD_HEIGHT} m tall"})
+        else:
+            out.append({"name": chair, "mesh": mesh, "handles": (), "R_ann": R_ann, "source": str(folder)})
     if names:
         unknown = sorted(set(names) - {o["name"] for o in out} - set(REFERENCE_CHAIRS))
         if unknown:
@@ -138,13 +159,22 @@ def geometry(points: np.ndarray, truth: np.ndarray) -> dict:
 
 
 def functional(surface: trimesh.Trimesh, name: str, R_ann: np.ndarray, z_ann: float, seed: int,
-               threads: int) -> dict:
-    """``chairprep.imagine`` on ``surface`` (file frame = world frame 1), judged against the annotation."""
+               threads: int, reconstructed: bool) -> dict:
+    """``chairprep.imagine`` on ``surface`` (file frame = world frame 1), judged against the annotation.
+
+    A reconstruction goes to imagination as ``chairprep prepare`` sends it: its decimated
+    triangles as the sitter's collider (``collider_faces=SITTING_FACES``), and the
+    pose it was seen resting in (the identity: world frame 1) kept as a stable pose. The true
+    mesh goes as a user's mesh does: ``imagine`` with its defaults."""
     t0 = time.perf_counter()
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # open models: voxel mass, by design
-            im = chairprep.imagine(chairprep.load_mesh(surface, name=name), seed=seed, threads=threads)
+            if reconstructed:
+                im = chairprep.imagine(chairprep.load_mesh(surface, name=name), seed=seed, threads=threads,
+                                       collider="mesh", collider_faces=SITTING_FACES, observed_rotation=np.eye(3))
+            else:
+                im = chairprep.imagine(chairprep.load_mesh(surface, name=name), seed=seed, threads=threads)
     except Exception as e:  # noqa: BLE001 -- a failed imagination is a failed prediction here
         return {"error": f"{type(e).__name__}: {e}", "is_chair": False, "correct": False,
                 "rotation_correct": False, "height_error_mm": None, "seconds": time.perf_counter() - t0}
@@ -198,7 +228,8 @@ def run_one(obj: dict, pose_seed: int, args) -> dict:
     incomplete_surface, n_specks = _without_specks(result.initial.mesh)
     row["incomplete_speck_faces_dropped"] = n_specks
     surfaces = {"incomplete": incomplete_surface, "complete": result.complete.mesh, "ground_truth": truth_mesh}
-    row["functional"] = {m: functional(s, f"{obj['name']}_{m}", R_ann_w1, z_ann_w1, args.seed, args.threads)
+    row["functional"] = {m: functional(s, f"{obj['name']}_{m}", R_ann_w1, z_ann_w1, args.seed, args.threads,
+                                       reconstructed=m != "ground_truth")
                          for m, s in surfaces.items()}
     row["seconds"] = time.perf_counter() - t0
     return row
@@ -301,13 +332,15 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="seed of active_reconstruction and imagination")
     ap.add_argument("--threads", type=int, default=0, help="threads of chairprep.imagine (0: all cores)")
     ap.add_argument("--json", type=Path, default=None, help="write every row and the summary here")
+    ap.add_argument("--full-size", action="store_true",
+                    help="reference chairs at their own (adult) size, without handles, on a larger table")
     args = ap.parse_args(argv)
     if args.poses < 1:
         ap.error("--poses must be at least 1")
 
     t0 = time.perf_counter()
     load_before = load_average()
-    objs = objects(args.objects)
+    objs = objects(args.objects, args.full_size)
     print(f"# Active perception benchmark: {len(objs)} objects x {args.poses} poses "
           f"(load average {load_before:.2f})", flush=True)
     rows = []

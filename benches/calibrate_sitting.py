@@ -19,6 +19,7 @@ seeded random initial orientations each, and ``--per-kind`` generated objects of
 :mod:`chairprep.objects.generate`.
 
     python benches/calibrate_sitting.py [--orientations 2] [--per-kind 1] [--json OUT]
+    python benches/calibrate_sitting.py --orientations 5 --per-kind 2 --vary height_min_frac=0.22,0.24
 
 It prints the per-object results at the paper's thresholds and at the best ones found; the defaults
 in ``rust/sam.rs`` (``SamParams::default``) and ``chairprep.sitting.DEFAULT_N_MIN`` are its output.
@@ -51,7 +52,7 @@ GRID = {
     "c_min": [4.0, 8.0],
     "s_max": [1.0, 2.0],
     "ss_min": [0.0],
-    "height_min_frac": [0.15, 0.2, 0.25, 0.3],
+    "height_min_frac": [0.15, 0.2, 0.22, 0.24, 0.25, 0.3],
 }
 N_MINS = [0, 1, 2]
 
@@ -125,7 +126,15 @@ def main(argv=None) -> int:
     ap.add_argument("--position-step", type=float, help="their spacing / smallest OBB extent")
     ap.add_argument("--max-time", type=float, help="simulated seconds per drop")
     ap.add_argument("--only", nargs="+", help="objects whose name starts with one of these")
+    ap.add_argument("--vary", nargs="+", default=(), metavar="NAME=V1,V2",
+                    help="also report the code's defaults with one threshold set to each value")
     args = ap.parse_args(argv)
+    variations = []
+    for spec in args.vary:
+        name, _, values = spec.partition("=")
+        if name not in chairprep.sitting.DEFAULT_SAM or not values:
+            ap.error(f"--vary wants NAME=V1,V2 with NAME one of {sorted(chairprep.sitting.DEFAULT_SAM)}")
+        variations += [(name, float(v)) for v in values.split(",")]
     physics = {k: v for k, v in dict(substeps=args.substeps, n_positions=args.n_positions,
                                      position_step=args.position_step, max_time=args.max_time).items()
                if v is not None}
@@ -151,6 +160,9 @@ def main(argv=None) -> int:
 
     report("paper thresholds", PAPER, 3)
     report("defaults in the code", dict(chairprep.sitting.DEFAULT_SAM), chairprep.sitting.DEFAULT_N_MIN)
+    for name, value in variations:
+        report(f"defaults with {name} = {value:g}", {**chairprep.sitting.DEFAULT_SAM, name: value},
+               chairprep.sitting.DEFAULT_N_MIN)
     best = None
     for values in itertools.product(*GRID.values()):
         sam = dict(zip(GRID, values))

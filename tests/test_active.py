@@ -32,6 +32,7 @@ from chairprep.perception import (
     detect_tags,
     exterior_surface_samples,
     fuse_scans,
+    global_estimate,
     look_at,
     next_best_pose,
     place_on_table,
@@ -251,6 +252,40 @@ def test_icp_recovers_a_known_transform(with_normals):
             pass
         else:
             assert transform_error(coarse_free.transform, T, source)[0] > 0.005
+
+
+def test_global_estimate_finds_a_large_motion_with_no_guess():
+    # A chair turned 150 degrees about a tilted axis and moved 30 cm: far outside what ICP from
+    # the identity can pull in; the global estimate gets close enough for ICP to finish, within
+    # the same 5 mm / 1 degree as from a good guess.
+    mesh = _chair().mesh
+    source, source_faces = trimesh.sample.sample_surface(mesh, 20_000, seed=0)
+    target, target_faces = trimesh.sample.sample_surface(mesh, 20_000, seed=1)
+    T = np.eye(4)
+    T[:3, :3] = Rotation.from_rotvec(math.radians(150.0) * np.array([0.3, 1.0, 0.2]) / math.sqrt(1.13)).as_matrix()
+    T[:3, 3] = [0.3, -0.1, 0.05]
+    rng = np.random.default_rng(0)
+    target = target @ T[:3, :3].T + T[:3, 3] + rng.normal(0.0, 0.001, target.shape)
+    normals = dict(source_normals=mesh.face_normals[source_faces],
+                   target_normals=mesh.face_normals[target_faces] @ T[:3, :3].T)
+    before = source.copy()
+    estimate, fitness = global_estimate(source, target, seed=0, **normals)
+    np.testing.assert_array_equal(source, before)
+    t_err, r_err = transform_error(estimate, T, source)
+    assert t_err < 0.03 and math.degrees(r_err) < 5.0, (t_err, math.degrees(r_err))
+    assert 0.5 < fitness <= 1.0
+    refined = register(source, target, estimate, **normals)
+    t_err, r_err = transform_error(refined.transform, T, source)
+    assert t_err < 0.005 and math.degrees(r_err) < 1.0, (t_err, math.degrees(r_err))
+    # Seeded: the same clouds and seed give the same estimate.
+    again, _ = global_estimate(source, target, seed=0, **normals)
+    np.testing.assert_array_equal(again, estimate)
+    with pytest.raises(InputError, match="both"):
+        global_estimate(source, target, source_normals=normals["source_normals"])
+    with pytest.raises(InputError, match="voxel_size"):
+        global_estimate(source, target, voxel_size=-1.0)
+    with pytest.raises(InputError, match="seed"):
+        global_estimate(source, target, seed=-3)
 
 
 def test_register_refuses_bad_input():
@@ -512,3 +547,20 @@ def test_a_piece_seen_apart_from_the_model_is_dropped_for_imagination():
     touching.apply_translation([0.2, 0.0, 0.0])
     model, dropped = _without_specks(trimesh.util.concatenate([body, touching]))
     assert dropped == 0 and len(model.faces) == 24
+
+
+def test_a_reconstruction_in_many_small_pieces_keeps_its_largest():
+    # Forty separate 12-face boxes: none reaches 5 % of the faces, but the largest piece is the
+    # object, not a speck; one bigger box among them is what stays.
+    from chairprep.perception.active import _without_specks
+
+    pieces = []
+    for i in range(40):
+        box = trimesh.creation.box(extents=(0.02, 0.02, 0.02))
+        box.apply_translation([0.1 * (i % 8), 0.1 * (i // 8), 0.0])
+        pieces.append(box)
+    big = trimesh.creation.icosphere(subdivisions=1, radius=0.03)  # 80 faces of 560
+    big.apply_translation([0.0, 0.0, 0.5])
+    model, dropped = _without_specks(trimesh.util.concatenate(pieces + [big]))
+    assert dropped == 480 and len(model.faces) == 80
+    np.testing.assert_allclose(model.bounds, big.bounds)

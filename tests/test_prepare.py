@@ -161,21 +161,6 @@ def test_a_scan_move_stopped_by_the_collision_reflex_retraces_its_path():
     np.testing.assert_allclose(arm.q, np.full(7, 0.5))
 
 
-def test_the_sitter_meets_a_decimated_model_of_one_piece():
-    from chairprep.mesh import load_mesh
-    from chairprep.prepare import _SITTING_FACES, _for_sitting
-
-    ball = trimesh.creation.icosphere(subdivisions=5, radius=0.2)  # 20480 faces
-    speck = trimesh.creation.icosphere(subdivisions=1, radius=0.01)
-    speck.apply_translation([0.4, 0.0, 0.0])
-    model = trimesh.util.concatenate([ball, speck])
-    out = _for_sitting(model)
-    assert len(out.faces) <= _SITTING_FACES
-    np.testing.assert_allclose(out.bounds, ball.bounds, atol=0.005)  # the ball, to within 5 mm
-    load_mesh(out)  # one object
-    assert len(model.faces) == 20480 + 80  # the model itself is left as it was
-
-
 def test_a_move_that_fails_halfway_stops_the_run_but_one_that_never_started_does_not(monkeypatch):
     from types import SimpleNamespace
 

@@ -16,6 +16,7 @@ import chairprep
 from chairprep.cli import main
 from chairprep.objects import example
 from chairprep.objects.generate import generate
+from chairprep.poses import functional_pose_correct
 
 CHAIRS = ["four_leg_chair", "block_chair", "sled_chair"]
 NON_CHAIRS = ["box", "bowl", "table", "shelf", "stool", "bench"]
@@ -165,6 +166,30 @@ def test_triangle_mesh_collider_gives_the_same_verdict(imagined):
     g, im = imagined("block_chair")
     tm = chairprep.imagine(g.mesh, collider="mesh", stable_poses=im.stable_poses)
     assert tm.is_chair and tm.functional_index == im.functional_index
+
+
+def test_a_decimated_collider_keeps_the_whole_mesh_for_stable_poses():
+    # The sitter meets 600 of the chair's 1920 triangles; the stable poses (and so the candidate
+    # functional pose) are those of the whole mesh, and it is still a chair.
+    from chairprep.sitting import _collider_triangles
+
+    mesh = generate("four_leg_chair", 0).mesh.subdivide().subdivide()  # same shape, 1920 faces
+    loaded = chairprep.load_mesh(mesh)
+    vertices, faces = _collider_triangles(loaded, 600)
+    assert 100 < len(faces) <= 600 and np.all(np.isfinite(vertices))
+    np.testing.assert_allclose(vertices.min(axis=0), loaded.vertices.min(axis=0), atol=0.01)  # same frame
+    np.testing.assert_allclose(vertices.max(axis=0), loaded.vertices.max(axis=0), atol=0.01)
+    fewer = chairprep.imagine(mesh, collider="mesh", collider_faces=600)
+    whole = chairprep.imagine(mesh, n_yaw=1, n_positions=1)  # its stable poses, cheaply
+    assert fewer.params["collider_faces"] == 600
+    assert len(fewer.stable_poses) == len(whole.stable_poses)
+    for a, b in zip(fewer.stable_poses, whole.stable_poses):
+        np.testing.assert_allclose(a.rotation, b.rotation)
+    assert fewer.is_chair
+    f = fewer.functional_pose
+    assert functional_pose_correct(f.rotation, f.height, np.eye(3), 0.0)  # generated upright
+    with pytest.raises(chairprep.InputError, match="collider_faces"):
+        chairprep.imagine(mesh, collider="mesh", collider_faces=10)
 
 
 def test_cli_imagine_writes_json_and_figure(tmp_path, capsys):

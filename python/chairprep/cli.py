@@ -73,7 +73,8 @@ def _cmd_imagine(args) -> int:
     mesh = _load(args.mesh, args.density, args.scale)
     with _progress_bar(args.quiet, "drop", "sitting drops") as progress:
         im = imagine(mesh, seed=args.seed, n_yaw=args.n_yaw, n_positions=args.n_positions,
-                     collider=args.collider, threads=args.threads, progress=progress)
+                     collider=args.collider, collider_faces=args.collider_faces, threads=args.threads,
+                     progress=progress)
     t = im.timings
     print(f"{mesh.name}: {'a chair' if im.is_chair else 'not a chair'} "
           f"({len(im.stable_poses)} stable poses, {len(im.trials['J'])} sitting drops, agent {im.agent_height:.2f} m; "
@@ -408,6 +409,9 @@ def build_parser() -> argparse.ArgumentParser:
     im.add_argument("--n-positions", type=int, default=6, help="agent drop positions per orientation (default 6)")
     im.add_argument("--collider", default="pieces", choices=["pieces", "mesh"],
                     help="the object as the agent meets it: convex pieces (default) or triangle mesh")
+    im.add_argument("--collider-faces", type=int, default=None, metavar="N",
+                    help="with --collider mesh: decimate the triangles the agent meets to at most N "
+                         "(stable poses still use the whole mesh)")
     im.add_argument("--density", type=float, default=600.0, help="kg/m³ (default 600)")
     im.add_argument("--scale", type=float, default=1.0, help="multiply the mesh's coordinates")
     im.add_argument("--threads", type=int, default=0, help="worker threads, 0 = all cores")

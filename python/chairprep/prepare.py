@@ -86,10 +86,14 @@ _ACCESS_YAWS = 12
 _ACCESS_SHIFTS = ((0.0, 0.0), (0.06, 0.0), (0.0, 0.06), (0.0, -0.06))
 _ACCESS_MAX_TURN = math.radians(90.0)  # sitting directions tried: within this of facing NAO's side
 _ACCESS_SITTING_POSES = 3  # the best-ranked sitting poses tried
-_SITTING_FACES = 4000  # triangles of the model the imagined sitter meets (see _for_sitting)
 _MIN_TURN_DPCP = math.radians(60.0)  # a turn shows what the table hid: its up direction moves this far
 _LOOK_VIEWS = 3  # views of the tags between two moves (the lowest ring's, which see under a seat)
 _MAX_MOVES = 4  # pick-and-place moves of one turn or reorientation, re-planned after each look
+# Triangles of the model the imagined sitter meets. The convex pieces of an open, noisy
+# reconstruction bridge the gaps a person sits in (measured on a four-leg and a round-seat chair:
+# 2 correct sittings in the best orientation on the pieces, 6 on the triangles, as on the true
+# meshes; a stool stays at 1); the full 40-70k triangles take 40-60 s where 4000 take 12-19 s.
+SITTING_FACES = 4000
 _STANDING_ANGLE = math.radians(10.0)  # up directions this close: the object already stands functional
 
 
@@ -655,6 +659,7 @@ def _loop(run, robots, workcell: Workcell, bear, seed: int, imagine_kwargs: dict
         others = sorted((i for i in range(len(stable1)) if i != index1 and d_pcp[i] >= _MIN_TURN_DPCP),
                         key=lambda i: -d_pcp[i])
         rotations = [p.rotation for p in stable1]
+        checker = manipulation._Checker(panda, model1, workcell, seed)
         for attempt, poses in enumerate(([index1], others)):
             targets = [manipulation.resting_pose(model1.vertices, np.asarray(stable1[i].rotation),
                                                  workcell.object_home, 2 * math.pi * k / 8)
@@ -662,7 +667,7 @@ def _loop(run, robots, workcell: Workcell, bear, seed: int, imagine_kwargs: dict
 
             def plan_from(T, targets=targets):
                 return manipulation.plan_regrasp(panda, model1, T, targets, rotations, grasps, workcell=workcell,
-                                                 seed=seed)
+                                                 seed=seed, _checker=checker)
             try:
                 moves = plan_from(np.eye(4))
                 break
@@ -699,7 +704,10 @@ def _loop(run, robots, workcell: Workcell, bear, seed: int, imagine_kwargs: dict
             d["guess"] = "tags" if guess is not None else "commanded"
             if guess is None:
                 guess = T_commanded
-            registration, complete = complete_model(initial, second, frames1, frames2, guess, seed=seed)
+            registration, complete = complete_model(initial, second, frames1, frames2, guess, seed=seed,
+                                                    global_search=d["guess"] == "commanded")
+            if complete.params["registration_start"] == "global":
+                d["guess"] = "global"
             T = np.asarray(registration.transform)
             d["fitness"] = float(registration.fitness)
             handles = manipulation.handles_from_tags([detections1, detections2], [np.eye(4), np.linalg.inv(T)])
@@ -721,9 +729,10 @@ def _loop(run, robots, workcell: Workcell, bear, seed: int, imagine_kwargs: dict
             warnings.simplefilter("always")
             # The object rests as it was last seen: that pose is stable, whatever the model
             # (open where no camera looked) does in simulation.
-            options = {"collider": "mesh", **imagine_kwargs}
-            result = sitting.imagine(_for_sitting(model) if options["collider"] == "mesh" else model, seed=seed,
-                                     observed_rotation=T_world_model[:3, :3], **options)
+            options = {"collider": "mesh", "collider_faces": SITTING_FACES, **imagine_kwargs}
+            if options["collider"] != "mesh":
+                options.pop("collider_faces")
+            result = sitting.imagine(model, seed=seed, observed_rotation=T_world_model[:3, :3], **options)
         d["load_warnings"] = [str(w.message) for w in caught]
         d.update(is_chair=result.is_chair, functional_index=result.functional_index,
                  n_sitting_poses=len(result.sitting_poses),
@@ -832,21 +841,6 @@ def _run_moves(robots, panda, model: trimesh.Trimesh, moves: list, plan_from, de
     return T
 
 
-def _for_sitting(model: trimesh.Trimesh) -> trimesh.Trimesh:
-    """The model as the imagined sitter meets it: its triangles, decimated to
-    ``_SITTING_FACES`` (without the specks and strays decimation leaves).
-
-    The convex pieces the engine makes of an open, noisy reconstruction bridge gaps a person sits
-    in (measured on the demo's four-leg chair and a round-seat chair: 2 correct sittings in the
-    best orientation on the pieces, 6 on the triangles, as on the true meshes; a stool stays at
-    1), and the full 40-70k triangles take 40-60 s where 4000 take 12-19 s."""
-    from .perception.active import _without_specks
-
-    if len(model.faces) > _SITTING_FACES:
-        model = model.simplify_quadric_decimation(face_count=_SITTING_FACES)
-    return _without_specks(model)[0]
-
-
 def _is_robot_failure(stop: _Stop) -> bool:
     """Whether a failed turn was the robot failing (stop everything) rather than having no plan."""
     return isinstance(stop.__cause__, RobotError)
@@ -898,6 +892,7 @@ def _accessible_pose(d: dict, imagination, model: trimesh.Trimesh, T_world_model
     stable_rotations = [p.rotation for p in imagination.stable_poses]
     toward_nao = math.atan2(nao_start[1] - workcell.object_home[1], nao_start[0] - workcell.object_home[0])
     tried, reasons = 0, {}
+    checker = manipulation._Checker(panda, model, workcell, seed)  # one model, one start: shared
 
     def why(reason: str) -> None:
         reasons[reason] = reasons.get(reason, 0) + 1
@@ -949,7 +944,7 @@ def _accessible_pose(d: dict, imagination, model: trimesh.Trimesh, T_world_model
             else:
                 try:
                     moves = manipulation.plan_regrasp(panda, model, T_world_model, [T_final], stable_rotations,
-                                                      grasps, workcell=workcell, seed=seed)
+                                                      grasps, workcell=workcell, seed=seed, _checker=checker)
                 except PlanningError as exc:
                     why(f"arm: {exc}")
                     continue

@@ -215,6 +215,7 @@ def imagine(
     sam: Mapping[str, float] | None = None,
     agent_scale: float | None = None,
     collider: str = "pieces",
+    collider_faces: int | None = None,
     max_time: float = 2.5,
     substeps: int = 4,
     decomposition: DecompositionMethod = "auto",
@@ -258,6 +259,12 @@ def imagine(
     collider : {"pieces", "mesh"}
         The object as the agent meets it: its convex pieces (the stable-pose collision model,
         default, and much faster) or its triangle mesh.
+    collider_faces : int, optional
+        With ``collider="mesh"``: the triangles the agent meets are the mesh's, quadric-decimated
+        to at most this many; stable poses, mass and convex pieces still come from the whole
+        mesh (decimating the whole model first can break a thin leg and lose the upright pose:
+        measured on a child-size reference chair, 4 stable poses instead of 6). Default: all
+        triangles.
     max_time, substeps : float, int
         Simulated seconds per drop (judged then, or earlier once settled) and solver substeps.
     decomposition, density
@@ -288,6 +295,8 @@ def imagine(
         mesh = load_mesh(mesh, density=density)
     if collider not in ("pieces", "mesh"):
         raise InputError(f"collider must be 'pieces' or 'mesh', got {collider!r}")
+    if collider_faces is not None:
+        collider_faces = _positive("collider_faces", collider_faces, 100, 10**7, integer=True)
     if progress is not None and not callable(progress):
         raise InputError("progress must be callable as progress(done, total)")
     n_min = DEFAULT_N_MIN if n_min is None else _positive("n_min", n_min, 0, 1000, integer=True)
@@ -303,6 +312,7 @@ def imagine(
         substeps=_positive("substeps", substeps, 1, 64, integer=True),
         threads=_positive("threads", threads, 0, 1024, integer=True),
     )
+    params["collider_faces"] = collider_faces
     sam_used = {**DEFAULT_SAM, **(sam or {})}
 
     t0 = time.perf_counter()
@@ -336,7 +346,7 @@ def imagine(
     run = _engine.imagine_sitting(
         list(pieces.pieces), float(mp.mass), np.asarray(mp.center_of_mass, np.float64),
         np.asarray(mp.inertia, np.float64), R_eng, p_eng,
-        mesh=(mesh.vertices, mesh.faces.astype(np.int64)) if collider == "mesh" else None,
+        mesh=_collider_triangles(mesh, collider_faces) if collider == "mesh" else None,
         n_yaw=params["n_yaw"], n_positions=params["n_positions"], position_step=params["position_step"],
         drop_height=params["drop_height"], n_min=n_min, agent_scale=params["agent_scale"],
         max_time=params["max_time"], substeps=params["substeps"], sam=sam, threads=params["threads"],
@@ -346,6 +356,18 @@ def imagine(
 
     return _assemble(run, mesh, stable_poses, params, sam_used, int(seed), collider, t_start,
                      {"decomposition": t_decomp, "stable": t_stable, "sitting": t_sitting})
+
+
+def _collider_triangles(mesh: Mesh, max_faces: int | None) -> tuple[np.ndarray, np.ndarray]:
+    """The mesh's triangles (canonical frame) for the sitter to meet, decimated to ``max_faces``."""
+    if max_faces is None or len(mesh.faces) <= max_faces:
+        return mesh.vertices, mesh.faces.astype(np.int64)
+    import trimesh
+
+    fewer = trimesh.Trimesh(np.array(mesh.vertices, np.float64), np.array(mesh.faces, np.int64),
+                            process=False).simplify_quadric_decimation(
+        face_count=int(max_faces))
+    return np.asarray(fewer.vertices, np.float64), np.asarray(fewer.faces, np.int64)
 
 
 def _assemble(run, mesh: Mesh, stable_poses: StablePoseResult, params: dict, sam_used: dict, seed: int,

@@ -15,10 +15,11 @@ surface, which :func:`chairprep.imagine_stable_poses` and :func:`chairprep.imagi
 - :mod:`~chairprep.perception.tags`: :func:`detect_tags`, simulated fiducial-tag detection on the
   handles, into :class:`TagDetection`;
 - :mod:`~chairprep.perception.registration`: :func:`register`, coarse-to-fine point-to-plane ICP,
-  into a :class:`Registration`;
+  into a :class:`Registration`, and :func:`global_estimate` (FPFH + RANSAC) when nothing tells
+  how the object moved;
 - :mod:`~chairprep.perception.active`: :func:`active_reconstruction` (scan, imagine the stable
   poses of the incomplete model, turn the object into the most different one, scan again,
-  register and fuse) into an :class:`ActiveReconstruction`, and :func:`next_best_pose`.
+  register and fuse) into an :class:`ActiveReconstruction`, :func:`next_best_pose`.
 
 Requires the ``open3d`` package (``open3d-cpu`` wheel, 0.20); it is imported only when a function
 that needs it runs, so ``import chairprep.perception`` stays fast.
@@ -29,7 +30,7 @@ from __future__ import annotations
 from .active import ActiveReconstruction, active_reconstruction, coverage, exterior_surface_samples, next_best_pose
 from .camera import CameraIntrinsics, DepthFrame, DepthNoise, look_at, render_depth, scan_viewpoints
 from .reconstruction import Reconstruction, ReconstructionError, chamfer_distance, fuse_scans, reconstruct
-from .registration import Registration, register, transform_error
+from .registration import Registration, global_estimate, register, transform_error
 from .scene import Scene, place_on_table, scan
 from .tags import TagDetection, detect_tags
 
@@ -52,6 +53,7 @@ __all__ = [
     "detect_tags",
     "Registration",
     "register",
+    "global_estimate",
     "transform_error",
     "ActiveReconstruction",
     "active_reconstruction",

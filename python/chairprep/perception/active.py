@@ -42,7 +42,7 @@ from ..errors import InputError
 from ..poses import as_rotation, perceptible_difference
 from .camera import DepthNoise, _inverse, _seed
 from .reconstruction import Reconstruction, _transform_plane, fuse_scans, reconstruct
-from .registration import Registration, default_voxel_sizes, register, transform_error
+from .registration import Registration, default_voxel_sizes, global_estimate, register, transform_error
 from .scene import DEFAULT_TABLE_SIZE, place_on_table, scan
 from .tags import TagDetection, _check_handles, detect_tags
 
@@ -238,10 +238,10 @@ class ActiveReconstruction:
         The motion from the tags alone (:func:`tag_transform`), None when no tag was seen in
         both scans.
     initial_guess : (4, 4) float64
-        Where ICP started: ``tag_estimate``, or else the commanded motion (see
-        :func:`active_reconstruction`).
+        Where the ICP that won started: ``tag_estimate``, or else the commanded motion or the
+        global estimate (see :func:`active_reconstruction`).
     guess_source : str
-        ``"tags"`` or ``"commanded"``.
+        ``"tags"``, ``"commanded"`` or ``"global"``.
     registration : Registration
         The ICP result (its transform is ``T_second_from_first``).
     detections : (tuple of TagDetection, tuple of TagDetection)
@@ -307,6 +307,15 @@ class ActiveReconstruction:
 # faces): dropped before the surface goes to imagination, whose load_mesh refuses meshes of
 # several far-apart objects.
 _SPECK_FRACTION = 0.05
+# Without tags, ICP from the global estimate replaces ICP from the commanded motion only when its
+# fitness is this much (relative) higher: a symmetric object fits both ways about equally, and
+# then the commanded motion, right up to the symmetry, is kept.
+_GLOBAL_MARGIN = 0.2
+# ...and only when it is less than this far from the commanded motion: an object settles a little
+# away from where it was put down (a shell chair rolled 25 degrees on), it does not turn over; a
+# symmetric object fits as well (or better: a box's scans paired 20 % more points) turned by its
+# symmetry, 90 or 180 degrees.
+_GLOBAL_MAX_TURN = math.radians(60.0)
 
 
 def _without_specks(mesh: trimesh.Trimesh) -> tuple[trimesh.Trimesh, int]:
@@ -318,9 +327,13 @@ def _without_specks(mesh: trimesh.Trimesh) -> tuple[trimesh.Trimesh, int]:
     joint to the seat no camera saw) would otherwise make the model two objects."""
     from ..mesh import _obb_rotation, _object_groups
 
+    if len(mesh.faces) == 0:
+        return mesh.copy(), 0
     labels = trimesh.graph.connected_component_labels(mesh.face_adjacency, node_count=len(mesh.faces))
     sizes = np.bincount(labels)
-    keep = sizes[labels] >= _SPECK_FRACTION * len(mesh.faces)
+    # A reconstruction broken into many small parts has no part above the fraction: its
+    # largest part is then the object, not a speck.
+    keep = sizes[labels] >= min(_SPECK_FRACTION * len(mesh.faces), sizes.max())
     out = mesh.copy() if keep.all() else mesh.submesh([np.flatnonzero(keep)], append=True)
     if len(out.faces) == 0:
         return out, int((~keep).sum())
@@ -379,11 +392,19 @@ def next_view_pose(initial: Reconstruction, *, seed: int = 0, **stable_pose_kwar
 
 
 def complete_model(initial: Reconstruction, second: Reconstruction, frames1: Sequence, frames2: Sequence,
-                   guess: np.ndarray, *, seed: int = 0, timings: dict | None = None) -> tuple[Registration, Reconstruction]:
+                   guess: np.ndarray, *, seed: int = 0, timings: dict | None = None,
+                   global_search: bool = False) -> tuple[Registration, Reconstruction]:
     """Steps 5 and 6 of :func:`active_reconstruction`: refine the object's motion between the
     scans by ICP from ``guess`` (world 1 to world 2), fuse both scans and express the complete
     model in world frame 1 without specks. Returns ``(registration, complete)``; ``timings``
-    (optional) receives ``registration`` and ``fusion`` seconds."""
+    (optional) receives ``registration`` and ``fusion`` seconds.
+
+    ``global_search``: ``guess`` is only the commanded motion (no tags seen in both scans), which
+    is wrong when the object did not rest where it was put down; ICP also runs from
+    :func:`~chairprep.perception.registration.global_estimate`, and the result whose fitness is
+    higher by more than ``_GLOBAL_MARGIN`` (20%), and that is within 60 degrees of ``guess``,
+    wins; ``complete.params["registration_start"]``
+    says which ICP start won, ``"guess"`` or ``"global"``."""
     timings = {} if timings is None else timings
     # Both first estimates are within a few millimetres and a degree or so (measured: 1-4 mm),
     # so the coarsest default level (3 cm voxels for a chair) is skipped: there, surfaces seen
@@ -392,9 +413,18 @@ def complete_model(initial: Reconstruction, second: Reconstruction, frames1: Seq
     # the other).
     t = time.perf_counter()
     voxels = default_voxel_sizes(second.points)[1:]
-    registration = register(initial.points, second.points, guess,
-                            source_normals=initial.mesh.vertex_normals, target_normals=second.mesh.vertex_normals,
-                            voxel_sizes=voxels)
+    normals = dict(source_normals=initial.mesh.vertex_normals, target_normals=second.mesh.vertex_normals)
+    start = "guess"
+    registration = register(initial.points, second.points, guess, voxel_sizes=voxels, **normals)
+    if global_search:
+        T_global, _ = global_estimate(initial.points, second.points, seed=seed, **normals)
+        try:
+            other = register(initial.points, second.points, T_global, voxel_sizes=voxels, **normals)
+        except InputError:  # no pairs at all from there: the global estimate was wrong
+            other = None
+        if (other is not None and other.fitness > registration.fitness * (1.0 + _GLOBAL_MARGIN)
+                and transform_error(other.transform, guess)[1] < _GLOBAL_MAX_TURN):
+            registration, start, guess = other, "global", T_global
     timings["registration"] = time.perf_counter() - t
     T = np.array(registration.transform)
     t = time.perf_counter()
@@ -408,7 +438,8 @@ def complete_model(initial: Reconstruction, second: Reconstruction, frames1: Seq
         timings=fused.timings, params={**fused.params, "frame": "world frame of the first scan",
                                        "table_planes": [_transform_plane(np.asarray(p), T_first_from_second).tolist()
                                                         for p in fused.params["table_planes"]],
-                                       "speck_faces_dropped": n_specks_complete})
+                                       "speck_faces_dropped": n_specks_complete,
+                                       "registration_start": start, "initial_guess": np.asarray(guess).tolist()})
     return registration, complete
 
 
@@ -452,9 +483,14 @@ def active_reconstruction(
        second reconstruction's from that estimate, with their outward vertex normals (pairs
        facing different ways are rejected: a seat's underside, seen in one scan only, never
        pairs with its top) and on the two finer default voxel sizes: ``T_second_from_first``.
-       Should the object settle in another coset than imagined (the incomplete model misled
-       imagination), the commanded estimate is wrong, and so are the registration and the
-       fusion; ``registration.fitness`` then drops.
+       Without tags the object may have settled in another coset than imagined (the
+       incomplete model misled imagination, or it rolled on): then the commanded estimate is
+       wrong, so ICP also runs from a guess-free
+       :func:`~chairprep.perception.registration.global_estimate` (FPFH features, RANSAC), and
+       the result that fits at least 20 % more of the points wins (``guess_source ==
+       "global"``) if it is within 60 degrees of the commanded motion (a symmetric object fits
+       turned by its symmetry too: a box's scans paired 20 % more points turned by 180 degrees). Measured on a shell chair that rolled 25 degrees past the commanded pose:
+       10 cm / 27 degrees off from the commanded estimate, 6 mm / 0.4 degrees from the global one.
     6. :func:`~chairprep.perception.reconstruction.fuse_scans` of both scans in world frame 2
        (scan-1 cameras at ``T @ T_world1_camera``; each scan's table removed in its own world
        frame), then the model is moved to world frame 1 by ``inv(T)``, and specks (pieces of
@@ -563,7 +599,10 @@ def active_reconstruction(
     timings["tags"] = time.perf_counter() - t
 
     # 5-6. ICP refinement, then fusion of both scans.
-    registration, complete = complete_model(initial, second, frames1, frames2, guess, seed=seed, timings=timings)
+    registration, complete = complete_model(initial, second, frames1, frames2, guess, seed=seed, timings=timings,
+                                            global_search=source == "commanded")
+    if complete.params["registration_start"] == "global":
+        source, guess = "global", np.array(complete.params["initial_guess"])
     T = np.array(registration.transform)
     T_true = scene2.T_world_object @ _inverse(scene1.T_world_object)
     timings["total"] = time.perf_counter() - t_start

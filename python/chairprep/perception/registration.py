@@ -23,7 +23,7 @@ import numpy as np
 from ..errors import InputError
 from .camera import _rigid
 
-__all__ = ["Registration", "register", "default_voxel_sizes", "transform_error"]
+__all__ = ["Registration", "register", "global_estimate", "default_voxel_sizes", "transform_error"]
 
 # Default voxel sizes: the target's largest extent over these (coarse to fine), e.g. 3 cm, 1.1 cm
 # and 4.5 mm for a 45 cm chair. The finest matches the TSDF voxel of the reconstruction (extent /
@@ -39,6 +39,13 @@ _NORMAL_RADIUS_VOXELS = 3.0
 _NORMAL_NN = 30
 # With oriented normals, pairs whose normals differ by more than this are not the same surface.
 _MAX_NORMAL_ANGLE = math.radians(30.0)
+# Global estimate: FPFH features at the middle level's voxel (extent / 40), described over 5
+# voxels (a chair's leg or seat edge), RANSAC on 3-point samples whose edges agree within 10%.
+_GLOBAL_VOXEL_DIVISOR = 40.0
+_FEATURE_RADIUS_VOXELS = 5.0
+_RANSAC_DISTANCE_VOXELS = 1.5
+_RANSAC_ITERATIONS = 20_000
+_RANSAC_BATCH = 500
 
 
 @dataclass(frozen=True)
@@ -288,6 +295,132 @@ def register(
     u, _, vt = np.linalg.svd(T[:3, :3])
     T[:3, :3] = u @ np.diag([1.0, 1.0, np.linalg.det(u @ vt)]) @ vt
     return Registration(transform=T, fitness=fitness, inlier_rmse=rmse, voxel_sizes=voxels)
+
+
+def global_estimate(
+    source_points: Any,
+    target_points: Any,
+    *,
+    source_normals: Any = None,
+    target_normals: Any = None,
+    voxel_size: float | None = None,
+    seed: int = 0,
+) -> tuple[np.ndarray, float]:
+    """A first estimate of the rigid motion between two clouds that needs no initial guess.
+
+    For when nothing tells how the object moved: no tag was seen in both scans, and it did not
+    come to rest in the pose it was put down in (a shell chair rolled 25 degrees further, and
+    ICP from the commanded pose then converged 10 cm off). Both clouds are voxel-downsampled,
+    described by Open3D's FPFH features, and RANSAC over their mutual nearest-neighbour matches
+    keeps the transform that agrees with the most matches (seeded and batched in numpy: Open3D's
+    own ``registration_ransac_based_on_feature_matching`` is not repeatable across runs, its
+    threads race). Refine the result with :func:`register`.
+
+    Parameters
+    ----------
+    source_points, target_points : (n, 3), (m, 3) array_like
+        The two clouds, metres (world frames of the two scans). Not modified.
+    source_normals, target_normals : array_like, optional
+        Their outward normals (both or neither); estimated from neighbours when not given.
+    voxel_size : float, optional
+        Downsampling voxel, metres; default the target's largest extent / 40.
+    seed : int
+        Seed of RANSAC: the same clouds and seed give the same estimate.
+
+    Returns
+    -------
+    transform : (4, 4) float64
+        ``p_target = T @ [p_source, 1]``.
+    fitness : float
+        Fraction of the downsampled source points the estimate maps within 1.5 voxels of a
+        target point, in [0, 1].
+    """
+    import open3d as o3d
+
+    source = _cloud_array(source_points, "source_points")
+    target = _cloud_array(target_points, "target_points")
+    if (source_normals is None) != (target_normals is None):
+        raise InputError("give both source_normals and target_normals, or neither")
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= seed < 2**31:
+        raise InputError(f"seed must be an integer in [0, 2**31), got {seed!r}")
+    if voxel_size is None:
+        voxel = float(np.max(np.ptp(target, axis=0))) / _GLOBAL_VOXEL_DIVISOR
+    else:
+        voxel = float(voxel_size) if isinstance(voxel_size, numbers.Real) and not isinstance(voxel_size, bool) else -1.0
+        if not (math.isfinite(voxel) and 0 < voxel <= 1.0):
+            raise InputError(f"voxel_size must be in (0, 1] metres, got {voxel_size!r}")
+    clouds = []
+    for points, normals, what in ((source, source_normals, "source_normals"),
+                                  (target, target_normals, "target_normals")):
+        cloud = _downsample(points, None if normals is None else _normals_array(normals, len(points), what), voxel)
+        if len(cloud.points) < 10:
+            raise InputError(f"at voxel size {voxel:.3g} m a cloud has fewer than 10 points")
+        if normals is None:
+            cloud.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(
+                radius=_NORMAL_RADIUS_VOXELS * voxel, max_nn=_NORMAL_NN))
+        feature = o3d.pipelines.registration.compute_fpfh_feature(
+            cloud, o3d.geometry.KDTreeSearchParamHybrid(radius=_FEATURE_RADIUS_VOXELS * voxel, max_nn=100))
+        clouds.append((cloud, feature))
+    (src, f_src), (tgt, f_tgt) = clouds
+    T, fitness = _ransac(np.asarray(src.points), np.asarray(f_src.data).T, np.asarray(tgt.points),
+                         np.asarray(f_tgt.data).T, _RANSAC_DISTANCE_VOXELS * voxel, int(seed))
+    return T, fitness
+
+
+def _kabsch(P: np.ndarray, Q: np.ndarray) -> np.ndarray:
+    """Rigid transforms (k, 4, 4) best mapping point sets P (k, n, 3) onto Q (k, n, 3)."""
+    cp, cq = P.mean(axis=1, keepdims=True), Q.mean(axis=1, keepdims=True)
+    H = np.einsum("kni,knj->kij", P - cp, Q - cq)
+    U, _, Vt = np.linalg.svd(H)
+    d = np.sign(np.linalg.det(np.einsum("kji,klj->kil", Vt, U)))
+    D = np.zeros_like(H)
+    D[:, 0, 0], D[:, 1, 1], D[:, 2, 2] = 1.0, 1.0, d
+    R = np.einsum("kji,kjl,kml->kim", Vt, D, U)
+    T = np.zeros((len(P), 4, 4))
+    T[:, :3, :3], T[:, 3, 3] = R, 1.0
+    T[:, :3, 3] = cq[:, 0] - np.einsum("kij,kj->ki", R, cp[:, 0])
+    return T
+
+
+def _ransac(source: np.ndarray, f_source: np.ndarray, target: np.ndarray, f_target: np.ndarray,
+            distance: float, seed: int) -> tuple[np.ndarray, float]:
+    """RANSAC over mutual nearest-neighbour feature matches, in batches, seeded.
+
+    Open3D's own RANSAC runs its hypotheses in parallel threads and keeps whichever thread's best
+    it meets last, so the same clouds and seed can give different estimates; this one is the
+    same every time. Hypotheses are 3 matches whose pairwise distances agree within 10 %; a
+    hypothesis scores the matches it maps within ``distance``; the best is refitted on its
+    inliers. Returns the transform and the fraction of source points it maps within
+    ``distance`` of a target point."""
+    from scipy.spatial import cKDTree
+
+    forward = cKDTree(f_target).query(f_source)[1]
+    backward = cKDTree(f_source).query(f_target)[1]
+    mutual = np.flatnonzero(backward[forward] == np.arange(len(source)))
+    if len(mutual) < 3:
+        raise InputError("the clouds' features match in fewer than 3 points: nothing to estimate the motion from")
+    P, Q = source[mutual], target[forward[mutual]]
+    rng = np.random.default_rng(seed)
+    best, best_count = np.eye(4), -1
+    for _ in range(_RANSAC_ITERATIONS // _RANSAC_BATCH):
+        pick = rng.integers(0, len(P), size=(_RANSAC_BATCH, 3))
+        p, q = P[pick], Q[pick]
+        edges_p = np.linalg.norm(p - np.roll(p, 1, axis=1), axis=2)
+        edges_q = np.linalg.norm(q - np.roll(q, 1, axis=1), axis=2)
+        ok = np.all((edges_p > 0.9 * edges_q) & (edges_q > 0.9 * edges_p) & (edges_p > distance), axis=1)
+        if not ok.any():
+            continue
+        T = _kabsch(p[ok], q[ok])
+        moved = np.einsum("kij,nj->kni", T[:, :3, :3], P) + T[:, None, :3, 3]
+        counts = (np.linalg.norm(moved - Q[None], axis=2) < distance).sum(axis=1)
+        k = int(np.argmax(counts))
+        if counts[k] > best_count:
+            best, best_count = T[k], int(counts[k])
+    if best_count >= 3:
+        inliers = np.linalg.norm(P @ best[:3, :3].T + best[:3, 3] - Q, axis=1) < distance
+        best = _kabsch(P[inliers][None], Q[inliers][None])[0]
+    d, _ = cKDTree(target).query(source @ best[:3, :3].T + best[:3, 3])
+    return best, float(np.mean(d < distance))
 
 
 def _oriented_icp(src, tgt, T: np.ndarray, distance: float, min_cos: float, estimation,

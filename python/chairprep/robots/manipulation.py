@@ -259,6 +259,10 @@ class _Checker:
             self._picks[key] = self._pick(T_obj, grasp)
         return self._picks[key]
 
+    def forget_places(self) -> None:
+        """Start a new search: picks and scenes stay cached, put-downs do not."""
+        self._places.clear()
+
     def place(self, T_to: np.ndarray, grasp: Grasp, q_seed: np.ndarray):
         """q_preplace or None (the first seed asked for a target and grasp decides)."""
         key = self._key(T_to, grasp)
@@ -336,7 +340,8 @@ def find_pick_place(panda: franka.Panda, model: trimesh.Trimesh, T_from: np.ndar
 def plan_regrasp(panda: franka.Panda, model: trimesh.Trimesh, T_now: np.ndarray, final_targets: Sequence[np.ndarray],
                  stable_rotations: Sequence[np.ndarray], grasps: Sequence[Grasp], *,
                  workcell: Workcell = DEFAULT_WORKCELL, yaws: int = 4, max_moves: int = 3,
-                 max_intermediate_poses: int = 4, seed: int = 0) -> list[PickPlace]:
+                 max_intermediate_poses: int = 4, seed: int = 0,
+                 _checker: _Checker | None = None) -> list[PickPlace]:
     """The fewest pick-and-place moves that bring the object from ``T_now`` to a final target.
 
     A breadth-first search over put-down poses: the intermediate ones are the object's first
@@ -357,7 +362,12 @@ def plan_regrasp(panda: franka.Panda, model: trimesh.Trimesh, T_now: np.ndarray,
     """
     if not grasps:
         raise PlanningError("the object has no handle the robot has seen: there is nothing to grasp")
-    check = _Checker(panda, model, workcell, seed)
+    # Searches for several targets from one pose share a checker: the picks where the object
+    # lies and at the intermediate poses are the same for all of them. Put-downs are not shared:
+    # their IK starts from the configuration of the search's own pick, and a put-down found
+    # from another search's pick planned a back-out that ended in a self-collision.
+    check = _checker or _Checker(panda, model, workcell, seed)
+    check.forget_places()
     finals = [np.asarray(T) for T in final_targets]
     vertices = np.asarray(model.vertices)
     intermediates = [resting_pose(vertices, R, workcell.object_home, 2 * math.pi * k / yaws)
