@@ -68,9 +68,11 @@ pub struct SamParams {
     /// SS must be above this (not given by the paper; 0 disables it until calibrated).
     pub ss_min: f64,
     /// Lower end of the H_t and H_p bands as a fraction of H_agent (paper: 0.15; calibrated:
-    /// 0.25, about a person's knee height). Why higher: an object tipped onto its back lets the
+    /// 0.24, about a person's knee height). Why higher: an object tipped onto its back lets the
     /// agent lie in it with its thighs on the backrest, about 0.22·H_agent above the floor,
-    /// sittings that otherwise out-count the upright pose of a reference chair.
+    /// sittings that otherwise out-count the upright pose of a reference chair. Why not 0.25:
+    /// a child-size armchair's reconstruction seats the agent's pelvis at 0.248·H_agent (its
+    /// agent 3% taller than the true mesh's, from a noisier bounding box).
     pub height_min_frac: f64,
     /// Upper end of the H_t and H_p bands as a fraction of H_agent (not given by the paper; the
     /// authors' older rule capped thigh height at 1.3 m for a ~1.4 m agent: placeholder 1.0).
@@ -127,7 +129,7 @@ impl Default for SamParams {
             s_strict: 0.5,
             s_max: 2.0,
             ss_min: 0.0,
-            height_min_frac: 0.25,
+            height_min_frac: 0.24,
             height_max_frac: 1.0,
             delta_h_frac: 0.15,
             require_settled: false,
