@@ -334,6 +334,12 @@ def global_estimate(
     fitness : float
         Fraction of the downsampled source points the estimate maps within 1.5 voxels of a
         target point, in [0, 1].
+
+    Raises
+    ------
+    InputError
+        Bad clouds, normals, voxel size or seed; a cloud with fewer than 10 points after
+        downsampling; fewer than 3 feature matches.
     """
     import open3d as o3d
 
