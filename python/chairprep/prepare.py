@@ -691,11 +691,7 @@ def _loop(run, robots, workcell: Workcell, bear, seed: int, imagine_kwargs: dict
 
     # 5. Rescan, register, fuse: the complete model.
     if turned:
-        moved = model1.copy()
-        moved.apply_transform(T_commanded)
-        center2 = tuple(np.asarray(moved.bounds).mean(axis=0))
-        frames2 = run("scan_2", lambda d: _scan(robots, panda, workcell, _Surroundings(panda, workcell, [moved], None, _SCAN_MARGIN),
-                                                center2, seed, d))
+        frames2 = run("scan_2", lambda d: _scan_model(robots, panda, workcell, model1, T_commanded, seed, d))
         second = run("reconstruct_2", lambda d: _reconstruct(d, reconstruct, frames2, seed))
 
         def fuse(d):
@@ -796,6 +792,18 @@ def _loop(run, robots, workcell: Workcell, bear, seed: int, imagine_kwargs: dict
         report.message = "the chair was prepared, but the bear did not stay seated: " + "; ".join(verdict.reasons)
 
 
+def _scan_model(robots, panda, workcell: Workcell, model: trimesh.Trimesh, T: np.ndarray, seed: int, details: dict,
+                **kwargs) -> list:
+    """:func:`_scan` of an object whose model is believed to be at ``T`` (world): around the
+    moved model's centre, keeping clear of it."""
+    from .robots.manipulation import _moved
+
+    moved = _moved(model, T)
+    around = _Surroundings(panda, workcell, [moved], None, _SCAN_MARGIN)
+    return _scan(robots, panda, workcell, around, tuple(np.asarray(moved.bounds).mean(axis=0)), seed, details,
+                 **kwargs)
+
+
 def _run_moves(robots, panda, model: trimesh.Trimesh, moves: list, plan_from, detections_ref, workcell: Workcell,
                seed: int, d: dict) -> np.ndarray:
     """Run pick-and-place moves of ``model`` (frame: world of the first scan); returns the pose
@@ -826,11 +834,7 @@ def _run_moves(robots, panda, model: trimesh.Trimesh, moves: list, plan_from, de
         T = move.T_to
         if len(moves) == 1:
             break
-        moved = model.copy()
-        moved.apply_transform(T)
-        look: dict = {}
-        frames = _scan(robots, panda, workcell, _Surroundings(panda, workcell, [moved], None, _SCAN_MARGIN),
-                       tuple(np.asarray(moved.bounds).mean(axis=0)), seed, look, max_views=_LOOK_VIEWS, min_views=1)
+        frames = _scan_model(robots, panda, workcell, model, T, seed, {}, max_views=_LOOK_VIEWS, min_views=1)
         seen = tag_transform(detections_ref, robots.tracker.detect(frames))
         d.setdefault("looks", []).append(None if seen is None else _pose_error(seen, T))
         if seen is not None:

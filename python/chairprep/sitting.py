@@ -364,9 +364,8 @@ def _collider_triangles(mesh: Mesh, max_faces: int | None) -> tuple[np.ndarray, 
         return mesh.vertices, mesh.faces.astype(np.int64)
     import trimesh
 
-    fewer = trimesh.Trimesh(np.array(mesh.vertices, np.float64), np.array(mesh.faces, np.int64),
-                            process=False).simplify_quadric_decimation(
-        face_count=int(max_faces))
+    whole = trimesh.Trimesh(np.array(mesh.vertices, np.float64), np.array(mesh.faces, np.int64), process=False)
+    fewer = whole.simplify_quadric_decimation(face_count=int(max_faces))
     return np.asarray(fewer.vertices, np.float64), np.asarray(fewer.faces, np.int64)
 
 

@@ -335,8 +335,6 @@ def _without_specks(mesh: trimesh.Trimesh) -> tuple[trimesh.Trimesh, int]:
     # largest part is then the object, not a speck.
     keep = sizes[labels] >= min(_SPECK_FRACTION * len(mesh.faces), sizes.max())
     out = mesh.copy() if keep.all() else mesh.submesh([np.flatnonzero(keep)], append=True)
-    if len(out.faces) == 0:
-        return out, int((~keep).sum())
     parts, groups, _ = _object_groups(out, float(_obb_rotation(out.vertices)[1].max()))
     if groups.max() > 0:
         faces_per_group = np.bincount(groups, weights=[len(p) for p in parts])
@@ -489,8 +487,9 @@ def active_reconstruction(
        :func:`~chairprep.perception.registration.global_estimate` (FPFH features, RANSAC), and
        the result that fits at least 20 % more of the points wins (``guess_source ==
        "global"``) if it is within 60 degrees of the commanded motion (a symmetric object fits
-       turned by its symmetry too: a box's scans paired 20 % more points turned by 180 degrees). Measured on a shell chair that rolled 25 degrees past the commanded pose:
-       10 cm / 27 degrees off from the commanded estimate, 6 mm / 0.4 degrees from the global one.
+       turned by its symmetry too: a box's scans paired 20 % more points turned by 180
+       degrees). Measured on a shell chair that rolled 25 degrees past the commanded pose: 10 cm
+       / 27 degrees off from the commanded estimate, 6 mm / 0.4 degrees from the global one.
     6. :func:`~chairprep.perception.reconstruction.fuse_scans` of both scans in world frame 2
        (scan-1 cameras at ``T @ T_world1_camera``; each scan's table removed in its own world
        frame), then the model is moved to world frame 1 by ``inv(T)``, and specks (pieces of
