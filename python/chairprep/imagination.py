@@ -359,8 +359,7 @@ def with_observed_pose(result: StablePoseResult, mesh, rotation, *,
     tolerance = _positive("tolerance", tolerance, 0.0, np.pi)
     if not isinstance(mesh, Mesh):
         mesh = load_mesh(mesh)
-    up = R.T @ [0.0, 0.0, 1.0]
-    angles = [float(np.arccos(np.clip(up @ (p.rotation.T @ [0.0, 0.0, 1.0]), -1.0, 1.0))) for p in result]
+    angles = [perceptible_difference(R, p.rotation) for p in result]
     if angles and min(angles) <= tolerance:
         return result, int(np.argmin(angles))
     T = mesh.T_file_from_canonical

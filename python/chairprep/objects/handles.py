@@ -69,7 +69,8 @@ import numpy as np
 import trimesh
 
 from ..errors import InputError
-from .generate import _HANDLE_SIZE, _TAG_SIZE, Handle
+from .generate import _HANDLE_INSET, _HANDLE_SIDE_GAP as _SIDE_GAP, _HANDLE_SIZE, _SIDES, _TAG_SIZE, Handle
+from .generate import _box, _handle_bar, _handle_pose
 
 __all__ = ["CHILD_HEIGHT", "fit_handles"]
 
@@ -77,8 +78,6 @@ __all__ = ["CHILD_HEIGHT", "fit_handles"]
 #: generated child chairs' 0.45-0.64 m.
 CHILD_HEIGHT = 0.55
 
-_HANDLE_INSET = 0.01  # the bar's outer end inside the seat's edge, as generated chairs
-_SIDE_GAP = 0.02  # finger room on both sides across the bar
 _BELOW_GAP = 0.02  # clear room below the bar (the fingers' approach)
 # The finger room starts this far below the bar's top: an underside that drops by a few mm beside
 # the bar (a tilted or curved seat) leaves the fingers room enough.
@@ -92,7 +91,6 @@ _TAG_RAY = 1.0  # the tag's normal must be free this far, metres
 _TAG_CONE = math.radians(25.0)
 _TAG_CONE_RAY = 0.10
 _SNAP = math.radians(25.0)
-_SIDES = ((1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0))  # tag ids 0..3: front, left, back, right
 
 
 # --------------------------------------------------------------------------------------------
@@ -273,23 +271,9 @@ def _front_and_seat(vertices, faces):
 # --------------------------------------------------------------------------------------------
 
 
-def _box(lo, hi) -> trimesh.Trimesh:
-    lo, hi = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
-    return trimesh.creation.box(extents=hi - lo, transform=trimesh.transformations.translation_matrix((lo + hi) / 2))
-
-
 def _box_samples(lo, hi, step) -> np.ndarray:
     axes = [np.linspace(a, b, max(2, int(math.ceil((b - a) / step)) + 1)) for a, b in zip(lo, hi)]
     return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-
-
-def _handle_pose(centre_xy, along, z_top) -> np.ndarray:
-    ax = np.array([along[0], along[1], 0.0])
-    az = np.array([0.0, 0.0, -1.0])
-    T = np.eye(4)
-    T[:3, :3] = np.column_stack([ax, np.cross(az, ax), az])
-    T[:3, 3] = [centre_xy[0], centre_xy[1], z_top - _HANDLE_SIZE[2] / 2]
-    return T
 
 
 def _footprint(centre, along, half_len, half_wid):
@@ -390,7 +374,7 @@ def _place(rays: _Rays, cols: _Columns, seat: np.ndarray, top: np.ndarray, hull_
                 _count(reasons, "the bar would stick out of the chair's convex hull")
                 continue
             # (c) the tag can be seen
-            T = _handle_pose(mid, along, z_top)
+            T = _handle_pose(mid[0], mid[1], along, z_top)
             n = T[:3, 0]
             tag = T[:3, 3] + n * (L / 2 + 0.001)
             down = np.array([0.0, 0.0, -1.0])
@@ -528,9 +512,7 @@ def fit_handles(mesh: Any, upright_rotation: Any, *, scale: float | None = None)
     parts = [trimesh.Trimesh(v, faces, process=False)]
     handles = []
     for tag_id, (T, mount, *_) in enumerate(placed):
-        lo_b = T[:3, 3] - np.abs(T[:3, :3]) @ (np.array(_HANDLE_SIZE) / 2)
-        hi_b = T[:3, 3] + np.abs(T[:3, :3]) @ (np.array(_HANDLE_SIZE) / 2)
-        parts.append(_box(lo_b, hi_b))
+        parts.append(_handle_bar(T))
         if mount is not None:
             parts.append(_box(*mount))
         handles.append(Handle(pose=T, size=_HANDLE_SIZE, tag_size=_TAG_SIZE, tag_id=tag_id))

@@ -1508,8 +1508,6 @@ _HAND_GAP = 0.01             # hand points 1 cm outside the bear's sides
 # 45 % (its arms, its widest part); above, its shoulders, neck and head are narrower than its box,
 # so grips there must come from its shape (TeddyBear.grips, passed as ``grips``).
 _GRIP_HEIGHTS = (0.45,)
-# Every body part is checked against the chair, the hands too: an armrest is right beside them.
-_SKIP_PARTS: tuple[str, ...] = ()
 # Stance-posture candidates tried, best first. Over 99 feasible seatings of generated chairs in
 # 12 poses each, the one that worked was at most the 73rd; the rest only repeats failures.
 _MAX_CANDIDATES = 600
@@ -2127,7 +2125,7 @@ def _try_grip(stances, back_s, dist_s, lat_s, T_rel, top, hands_bear, palms_bear
             stage = 3
             i, j = int(I[n]), int(J[n])
             if i not in carry_cache:
-                carry_cache[i] = _carry(stances[i], back_s[i], T_rel, top, hands_bear, palms_bear, size, chair)
+                carry_cache[i] = _carry(stances[i], back_s[i], T_rel, hands_bear, palms_bear, size, chair)
             carry = carry_cache[i]
             motion = carry if isinstance(carry, str) else _motion(
                 stances[i], carry, (table.C[j], table.P[j], table.H[j]), T_rel, top, hands_bear, palms_bear, size,
@@ -2200,8 +2198,7 @@ def _fit_bear(chair: _Chair, T_seat: np.ndarray, size: np.ndarray):
                 continue
             T[2, 3] = top + _SEAT_CLEARANCE
             # Where the seat is higher or lower the box moves with it: checked again there.
-            if abs(top - top0) > 0.005 and chair.box_hits(T, np.r_[-half, _SEAT_ZONE - _SEAT_CLEARANCE],
-                                                          np.r_[half, size[2]]):
+            if abs(top - top0) > 0.005 and chair.box_hits(T, *_box_lo_hi(size, _SEAT_ZONE - _SEAT_CLEARANCE)):
                 continue
         return T, top
     return None
@@ -2311,7 +2308,7 @@ def _box_lo_hi(size, bottom: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     return np.array([-size[0] / 2, -size[1] / 2, bottom]), np.array([size[0] / 2, size[1] / 2, size[2]])
 
 
-def _carry(base, back_off, T_rel, top, hands_bear, palms_bear, size, chair):
+def _carry(base, back_off, T_rel, hands_bear, palms_bear, size, chair):
     """The carry posture at ``base``: legs straight, the bear ahead of the torso at chest height,
     or raised (``_CARRY_LIFT``) until its box clears the chair both there and all along the
     final step of ``back_off`` metres, and the body is clear of the chair. Returns
@@ -2352,8 +2349,7 @@ def _carry(base, back_off, T_rel, top, hands_bear, palms_bear, size, chair):
                 break
         if not sweep_ok:
             continue
-        clear, _ = chair.capsule_clearance(NAO._capsules(base, q0, q["L"][n], q["R"][n]), skip=_SKIP_PARTS,
-                                           exact_below=0.0)
+        clear, _ = chair.capsule_clearance(NAO._capsules(base, q0, q["L"][n], q["R"][n]), exact_below=0.0)
         if clear < 0:
             continue
         return T_c, q["L"][n], q["R"][n]
@@ -2416,7 +2412,7 @@ def _motion(base, carry, place_posture, T_rel, top, hands_bear, palms_bear, size
             q[s] = qs
         if not NAO._balanced(base, ql, q["L"], q["R"]):
             return REASON_BALANCE + " (during the placing motion)"
-        clear, part = chair.capsule_clearance(NAO._capsules(base, ql, q["L"], q["R"]), skip=_SKIP_PARTS)
+        clear, part = chair.capsule_clearance(NAO._capsules(base, ql, q["L"], q["R"]))
         if clear < 0:
             return REASON_BODY_COLLISION + f" (its {part} during the placing motion)"
         min_clear = min(min_clear, clear)
