@@ -14,6 +14,8 @@ from chairprep.robots import nao
 from chairprep.robots.bear import TeddyBear, bear_release_pose
 from chairprep.robots.workcell import DEFAULT_WORKCELL
 
+from shapes import box, make_armchair, make_chair
+
 # The documentation's numbers, in millimetres, typed again here rather than read from the module.
 SHOULDER = np.array([0.0, 98.0, 100.0]) / 1000
 ARM = (105.0 + 55.95 + 57.75) / 1000
@@ -33,38 +35,6 @@ def pose(R: np.ndarray, p) -> np.ndarray:
     T[:3, :3] = R
     T[:3, 3] = p
     return T
-
-
-def box(extents, centre) -> trimesh.Trimesh:
-    return trimesh.creation.box(extents=extents).apply_translation(centre)
-
-
-def make_chair(seat_top: float = 0.25, back_sign: float = -1.0) -> trimesh.Trimesh:
-    """A 0.3 x 0.3 seat (top at ``seat_top``, 3 cm thick), a 0.3 wide, 0.3 tall back at
-    ``back_sign`` * x, four 3 cm legs; centred at the origin on the table."""
-    parts = [box((0.3, 0.3, 0.03), (0.0, 0.0, seat_top - 0.015)),
-             box((0.03, 0.3, 0.3), (back_sign * 0.135, 0.0, seat_top + 0.15))]
-    leg = seat_top - 0.03
-    parts += [box((0.03, 0.03, leg), (sx * 0.135, sy * 0.135, leg / 2)) for sx in (-1, 1) for sy in (-1, 1)]
-    return trimesh.util.concatenate(parts)
-
-
-def make_armchair(gap: float, arm_height: float, seat_top: float = 0.22, depth: float = 0.28) -> trimesh.Trimesh:
-    """A seat ``depth`` deep between two armrests ``gap`` apart (inner faces at y = +-gap/2), their
-    tops ``arm_height`` above the seat top (3 cm rails from the back to the front, on a front post),
-    a 0.3 m back at -x, four legs; front +x, centred on the origin."""
-    aw = 0.03
-    w = gap + 2 * aw
-    parts = [box((depth, w, 0.03), (0.0, 0.0, seat_top - 0.015)),
-             box((0.03, w, 0.30), (-depth / 2 + 0.015, 0.0, seat_top + 0.15))]
-    for sy in (-1, 1):
-        y = sy * (gap / 2 + aw / 2)
-        parts += [box((depth, aw, 0.03), (0.0, y, seat_top + arm_height - 0.015)),
-                  box((0.03, aw, arm_height), (depth / 2 - 0.015, y, seat_top + arm_height / 2))]
-    leg = seat_top - 0.03
-    parts += [box((0.03, 0.03, leg), (sx * (depth / 2 - 0.015), sy * (w / 2 - 0.015), leg / 2))
-              for sx in (-1, 1) for sy in (-1, 1)]
-    return trimesh.util.concatenate(parts)
 
 
 def _segment_box_distance(p0, p1, lo, hi, n: int = 200) -> float:
@@ -622,6 +592,34 @@ def test_seating_armchair_too_high_or_too_narrow():
     plan = nao.plan_seating([0.0, 0.0, 0.30], 0.0, make_armchair(0.16, 0.10), TEDDY.size, bounds=TABLE)
     assert not plan.feasible
     assert plan.reason.startswith(nao.REASON_BEAR_COLLISION)
+
+
+def test_seating_leans_before_the_descent_when_it_must(monkeypatch):
+    # A 0.28 m seat: the place posture reaches the bear at the seat, but blending into it in
+    # proportion to the bear's way leaves the torso too upright for the hands near the end of
+    # the descent. Taking the place posture by the time the bear is above the seat works.
+    chair = make_chair(0.28)
+    at = bear_release_pose(chair, [0.0, 0.0, 0.33], 0.0, TEDDY)[:3, 3]   # against the back
+    monkeypatch.setattr(nao, "_POSTURE_BLENDS", ("way",))
+    plan = nao.plan_seating(at, 0.0, chair, TEDDY.size, bounds=TABLE)
+    assert not plan.feasible
+    assert plan.reason.startswith(nao.REASON_MOTION_REACH)
+    monkeypatch.undo()
+    plan = nao.plan_seating(at, 0.0, chair, TEDDY.size, bounds=TABLE)
+    assert plan.feasible, plan.reason
+    robot = nao.Nao()
+    d, w, h = TEDDY.size
+    above = plan.bear_positions[:, :2] - plan.T_world_bear[:2, 3]
+    descent = np.flatnonzero(np.linalg.norm(above, axis=1) < 1e-9)
+    assert len(descent) >= 3   # at least 2 cm straight down, 1 cm steps
+    # On the way down the legs hold the place posture; the hands stay on the bear throughout.
+    for k in descent:
+        np.testing.assert_allclose(plan.trajectory[k, :3], plan.trajectory[-1, :3], atol=1e-12)
+    for q, p in zip(plan.trajectory, plan.bear_positions):
+        T_t = robot.torso_pose(plan.stance, q[:3])
+        for side, sy, qa in (("L", -1, q[3:8]), ("R", 1, q[8:13])):
+            target = p + [0.0, sy * (w / 2 + 0.01), 0.45 * h]
+            assert np.linalg.norm(robot.arm_fk(side, qa, T_t)[:3, 3] - target) <= 0.01
 
 
 def test_seating_squares_the_bear_up_between_armrests():

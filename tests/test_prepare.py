@@ -2,6 +2,7 @@
 
 import json
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -14,6 +15,8 @@ from chairprep.prepare import OUTCOMES, PrepareReport, _accessible_pose, prepare
 from chairprep.robots import franka, manipulation as M, nao
 from chairprep.robots.bear import TeddyBear, bear_release_pose
 from chairprep.robots.workcell import DEFAULT_WORKCELL as WC
+
+from shapes import make_armchair
 
 
 @pytest.fixture(scope="module")
@@ -104,6 +107,25 @@ def test_a_chair_facing_the_arm_is_not_accessible_until_turned():
     assert plan["seating"].feasible and len(plan["moves"]) >= 1
     np.testing.assert_allclose(plan["moves"][0].T_from, T_arm, atol=1e-12)
     np.testing.assert_allclose(plan["moves"][-1].T_to, plan["T_world_model"], atol=1e-12)
+
+
+def test_nao_holds_the_bear_higher_over_high_armrests():
+    # Armrests 14 cm above the seat, 20 cm apart: the hands at the bear's sides (12.1 cm out from
+    # its centre line, at most 14.25 cm above the seat) can pass neither beside nor over them
+    # (test_nao). The chair stands upright at the home facing NAO, where it is accessible if NAO
+    # holds the bear higher: the accessibility search must try the bear's other grips.
+    chair = make_armchair(0.20, 0.14)
+    upright = SimpleNamespace(rotation=np.eye(3), position=np.zeros(3))
+    im = SimpleNamespace(functional_pose=upright, stable_poses=[upright],
+                         sitting_poses=[SimpleNamespace(position=np.array([0.0, 0.0, 0.30]), yaw=0.0)])
+    bear = TeddyBear()
+    d, w, h = bear.size
+    panda = franka.Panda(WC.arm_base)
+    plan = _accessible_pose({}, im, chair, np.eye(4), {}, panda, WC, bear, np.asarray(WC.nao_start), 0)
+    assert plan["seating"].feasible and plan["moves"] == []
+    grip = plan["seating"].posture["grip"]
+    assert grip[2] - 0.45 * h > 0.02
+    assert list(grip) in [list(g) for g in bear.grips()]
 
 
 def test_an_object_too_big_for_the_arm_ends_with_a_clear_result():

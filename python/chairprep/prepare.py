@@ -932,8 +932,11 @@ def _accessible_pose(d: dict, imagination, model: trimesh.Trimesh, T_world_model
             except InputError as exc:
                 why(str(exc))
                 continue
+            # Its sides at 45 % of its height first; higher on its sides and by its head
+            # where an armchair's armrests meet the hands and arms there.
             seating = nao.plan_seating(T_bear[:3, 3], yaw_sit, chair, bear.size,
-                                       obstacles=[workcell.arm_footprint()], bounds=workcell.walk_bounds, seed=seed)
+                                       obstacles=[workcell.arm_footprint()], bounds=workcell.walk_bounds, seed=seed,
+                                       grips=bear.grips())
             if not seating.feasible:
                 why(seating.reason)
                 continue

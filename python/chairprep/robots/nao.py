@@ -1520,6 +1520,9 @@ _CARRY_FORWARD = (0.15, 0.16, 0.17, 0.14, 0.18)   # bear origin ahead of the tor
 _CARRY_HAND_Z = 0.06         # carry: hands 6 cm above the torso origin (chest, 4 cm below shoulders)
 _CARRY_LIFT = np.arange(0.0, 0.161, 0.02)  # ...or raised this much to carry the bear over the chair
 _CARRY_SLACK = 0.02          # carry: hands at least 2 cm inside the arms' reach
+# How the body goes from the carry to the place posture while the bear moves, tried in order:
+# in proportion to the bear's way to the release point, or by the time it is above it.
+_POSTURE_BLENDS = ("way", "entry")
 # Small corrections of the bear's pose at the seat that centre it between armrests and square it
 # to them (the imagined sitting pose is a human's, off by up to ~15 deg and a few cm): yaw (deg)
 # and sideways (m) offsets, and forward shifts away from the back (m).
@@ -2388,9 +2391,26 @@ def _motion(base, carry, place_posture, T_rel, top, hands_bear, palms_bear, size
                 break
         if clear:
             break
-    # The body takes the place posture in proportion to the way the bear has come.
+    # The body takes the place posture in proportion to the way the bear has come, or, if the
+    # hands cannot follow like that (the torso still too upright near the end of a long
+    # reach), by the time the bear is above its release point and then holds it on the way down.
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
-    u = arc / arc[-1] if arc[-1] > 0 else np.ones(len(pts))
+    first = None
+    for blend in _POSTURE_BLENDS:
+        end = arc[-1] if blend == "way" else arc[n1]
+        u = np.minimum(1.0, arc / end) if end > 0 else np.ones(len(pts))
+        out = _follow(base, pts, u, place_posture, qL, qR, T_rel, top, hands_bear, palms_bear, size, chair)
+        if not isinstance(out, str) or end <= 0 or out.startswith(REASON_BEAR_COLLISION):
+            return out  # the bear's path is the same either way
+        first = first or out
+    return first
+
+
+def _follow(base, pts, u, place_posture, qL, qR, T_rel, top, hands_bear, palms_bear, size, chair):
+    """The bear along ``pts`` with the body ``u`` (0 carry .. 1 place posture) of the way to
+    the place posture at each point: the trajectory or the reason it fails (:func:`_motion`)."""
+    lo, hi = _box_lo_hi(size)
+    p2 = T_rel[:3, 3]
     crouch, lean, shift = place_posture
     legs = NAO.leg_posture(u * crouch, u * lean, u * shift)
     traj, min_clear = [], np.inf
