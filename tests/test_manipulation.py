@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+import trimesh
 
 from chairprep.errors import InputError, PlanningError
 from chairprep.objects.generate import generate
@@ -97,3 +98,27 @@ def test_regrasp_plan_turns_an_upside_down_chair_upright(chair):
         placed.apply_transform(m.T_from)
         scene = franka.CollisionScene(panda, table_size=tuple(WC.table_size), obstacles=[placed])
         assert scene.is_valid(m.q_pregrasp)
+
+
+def test_picks_keep_clear_of_an_envelope_around_the_model(chair):
+    # What no camera saw may be object: given a closed envelope (here a box around the first
+    # plan's pre-grasp hand), the arm does not approach through it (test_unseen checks a held
+    # object's envelope against the links).
+    mesh = chair.mesh
+    v = np.asarray(mesh.vertices)
+    panda = franka.Panda(WC.arm_base)
+    grasps = M.handle_grasps({h.tag_id: np.asarray(h.pose) for h in chair.handles})
+    T_now = M.resting_pose(v, UPSIDE_DOWN, WC.object_home, 0.0)
+    target = M.resting_pose(v, np.eye(3), WC.object_home, 0.0)
+    first = M.find_pick_place(panda, mesh, T_now, [target], grasps)
+    assert first is not None
+    hand = panda.fk(first.q_pregrasp)[:3, 3]
+    box_world = trimesh.creation.box(bounds=(hand - 0.04, hand + 0.04))
+    envelope = box_world.copy()
+    envelope.apply_transform(np.linalg.inv(T_now))   # the envelope lives in the model's frame
+    move = M.find_pick_place(panda, mesh, T_now, [target], grasps, envelope=envelope)
+    assert move is not None and move.grasp is not first.grasp
+    scene = franka.CollisionScene(panda, table_size=tuple(WC.table_size), obstacles=[box_world])
+    assert not scene.is_valid(first.q_pregrasp)
+    for q in (move.q_pregrasp, move.q_grasp):
+        assert scene.is_valid(q, ignore_links_for_obstacles=M._FINGER_LINKS)

@@ -34,6 +34,7 @@ import numpy as np
 import trimesh
 
 from ..errors import InputError, PlanningError
+from ..mesh import _is_closed
 
 __all__ = [
     "JOINT_LOWER", "JOINT_UPPER", "HOME", "PAYLOAD", "REACH", "T_FLANGE_TCP", "T_TCP_CAMERA",
@@ -590,8 +591,9 @@ class Attachment:
     Attributes
     ----------
     mesh : trimesh.Trimesh
-        The object's surface in the TCP frame, metres. Checked exactly against the spheres
-        of links 0..5.
+        The object's surface in the TCP frame, metres, or a closed envelope of where it may
+        be (of an object seen from one side only, :func:`from_mesh`'s ``envelope_world``).
+        Checked exactly against the spheres of links 0..5.
     points : (m, 3) float64, read-only
         Points on its surface in the TCP frame, checked against the table and the obstacles
         (so an obstacle's corner could slip between two points: sample densely enough).
@@ -609,13 +611,18 @@ class Attachment:
         self.points = points
 
     @classmethod
-    def from_mesh(cls, mesh_world, T_world_tcp, n_points: int = 300, seed: int = 0) -> Attachment:
+    def from_mesh(cls, mesh_world, T_world_tcp, n_points: int = 300, seed: int = 0, *,
+                  envelope_world=None) -> Attachment:
         """The object ``mesh_world`` (world frame, as it is when grasped) held by a TCP at
         ``T_world_tcp``.
 
         ``points`` are ``n_points`` area-uniform surface samples (``np.random.default_rng(seed)``)
         plus the vertices of the object's convex hull, where it first touches a plane such as
-        the table.
+        the table. ``envelope_world``, a closed mesh (world frame) around every place the
+        object may occupy (:meth:`chairprep.perception.unseen.UnseenSpace.mesh`), replaces the
+        surface in the checks against the arm's links: a model reconstructed from one side
+        has no surface on the other, and the links would pass through it unseen. The points
+        stay on the model's surface, so the table and the put-down see the model.
         """
         _check_mesh(mesh_world, "mesh_world")
         T = _as_pose(T_world_tcp, "T_world_tcp")
@@ -628,6 +635,10 @@ class Attachment:
             hull = mesh.convex_hull.vertices
         except Exception:  # qhull refuses flat meshes; their vertices are the extreme points
             hull = mesh.vertices
+        if envelope_world is not None:
+            _check_mesh(envelope_world, "envelope_world")
+            mesh = envelope_world.copy()
+            mesh.apply_transform(_inv(T))
         return cls(mesh=mesh, points=np.vstack([points, hull]))
 
 
@@ -648,7 +659,9 @@ class _MeshQuery:
             v = o3d.core.Tensor(np.asarray(mesh.vertices, dtype=np.float32))
             f = o3d.core.Tensor(np.asarray(mesh.faces, dtype=np.uint32))
             self.scene.add_triangles(v, f)
-            if mesh.is_watertight:
+            # Closed (every edge crossed as often both ways, which a voxel envelope's edges
+            # shared by four faces also are): the parity of ray crossings tells inside.
+            if mesh.is_watertight or _is_closed(mesh):
                 self.closed.add_triangles(v, f)
                 self.has_closed = True
             boxes.append(mesh.bounds)

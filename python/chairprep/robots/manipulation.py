@@ -228,11 +228,27 @@ def _moved(mesh: trimesh.Trimesh, T: np.ndarray) -> trimesh.Trimesh:
     return out
 
 
+def _placed(model: trimesh.Trimesh, envelope: trimesh.Trimesh | None, T: np.ndarray) -> list[trimesh.Trimesh]:
+    """The obstacles of the object with its model frame at ``T``: its model, and its envelope
+    where one is known."""
+    return [_moved(model, T)] + ([] if envelope is None else [_moved(envelope, T)])
+
+
+def _attachment(model: trimesh.Trimesh, envelope: trimesh.Trimesh | None, T_obj: np.ndarray, T_tcp: np.ndarray,
+                seed: int) -> franka.Attachment:
+    """The object held at ``T_tcp`` with its model frame at ``T_obj``; the links meet its
+    envelope where one is known (an object seen from one side: :mod:`chairprep.perception.unseen`)."""
+    return franka.Attachment.from_mesh(_moved(model, T_obj), T_tcp, seed=seed,
+                                       envelope_world=None if envelope is None else _moved(envelope, T_obj))
+
+
 class _Checker:
     """IK and collision checks of grasps on one object model, with the scenes cached per pose."""
 
-    def __init__(self, panda: franka.Panda, model: trimesh.Trimesh, workcell: Workcell, seed: int):
+    def __init__(self, panda: franka.Panda, model: trimesh.Trimesh, workcell: Workcell, seed: int,
+                 envelope: trimesh.Trimesh | None = None):
         self.panda, self.model, self.workcell, self.seed = panda, model, workcell, seed
+        self.envelope = envelope
         self._scenes: dict[bytes, franka.CollisionScene] = {}
         self._picks: dict[tuple, Any] = {}
         self._places: dict[tuple, Any] = {}
@@ -246,7 +262,7 @@ class _Checker:
     def scene_with_object_at(self, T: np.ndarray) -> franka.CollisionScene:
         key = np.round(T, 6).tobytes()
         if key not in self._scenes:
-            self._scenes[key] = _scene(self.panda, self.workcell, [_moved(self.model, T)])
+            self._scenes[key] = _scene(self.panda, self.workcell, _placed(self.model, self.envelope, T))
         return self._scenes[key]
 
     def ik(self, T_tcp: np.ndarray, q_seed) -> np.ndarray | None:
@@ -281,7 +297,7 @@ class _Checker:
         q_pre = self.ik(T_pre, franka.HOME)
         if q_pre is None or not scene.is_valid(q_pre):
             return None
-        attached = franka.Attachment.from_mesh(_moved(self.model, T_obj), T_grasp, seed=self.seed)
+        attached = _attachment(self.model, self.envelope, T_obj, T_grasp, self.seed)
         try:
             q_grasp = franka.cartesian_path(self.panda, scene, q_pre, T_grasp,
                                             ignore_links_for_obstacles=_FINGER_LINKS).waypoints[-1]
@@ -297,7 +313,7 @@ class _Checker:
         q = self.ik(T_tcp, q_seed)
         if q is None:
             return None
-        attached = franka.Attachment.from_mesh(_moved(self.model, T_above), T_tcp, seed=self.seed)
+        attached = _attachment(self.model, self.envelope, T_above, T_tcp, self.seed)
         if not self.free.is_valid(q, attached=attached):
             return None
         # The descent ends with the object on the table, so only the arm is checked on the way
@@ -314,7 +330,7 @@ class _Checker:
 
 def find_pick_place(panda: franka.Panda, model: trimesh.Trimesh, T_from: np.ndarray,
                     targets: Sequence[np.ndarray], grasps: Sequence[Grasp], *,
-                    workcell: Workcell = DEFAULT_WORKCELL, seed: int = 0,
+                    workcell: Workcell = DEFAULT_WORKCELL, seed: int = 0, envelope: trimesh.Trimesh | None = None,
                     _checker: _Checker | None = None) -> PickPlace | None:
     """The first grasp that picks the object at ``T_from`` and puts it down at one of ``targets``.
 
@@ -322,9 +338,15 @@ def find_pick_place(panda: franka.Panda, model: trimesh.Trimesh, T_from: np.ndar
     lifted, above the target), not the paths between them (:func:`execute_pick_place` plans
     those). Targets are tried in order for each grasp.
 
+    ``envelope`` (model frame, like ``model``): a closed mesh around every place the object
+    may occupy (an object seen from one side: :meth:`chairprep.perception.unseen.UnseenSpace.mesh`,
+    with the room for the fingers at its handles carved out), an obstacle besides the model
+    when the hand approaches and backs out, and what the links meet when the object is held;
+    None: the model alone.
+
     Returns None when no grasp and target work.
     """
-    check = _checker or _Checker(panda, model, workcell, seed)
+    check = _checker or _Checker(panda, model, workcell, seed, envelope)
     for grasp in grasps:
         picked = check.pick(T_from, grasp)
         if picked is None:
@@ -340,14 +362,14 @@ def find_pick_place(panda: franka.Panda, model: trimesh.Trimesh, T_from: np.ndar
 def plan_regrasp(panda: franka.Panda, model: trimesh.Trimesh, T_now: np.ndarray, final_targets: Sequence[np.ndarray],
                  stable_rotations: Sequence[np.ndarray], grasps: Sequence[Grasp], *,
                  workcell: Workcell = DEFAULT_WORKCELL, yaws: int = 4, max_moves: int = 3,
-                 max_intermediate_poses: int = 4, seed: int = 0,
+                 max_intermediate_poses: int = 4, seed: int = 0, envelope: trimesh.Trimesh | None = None,
                  _checker: _Checker | None = None) -> list[PickPlace]:
     """The fewest pick-and-place moves that bring the object from ``T_now`` to a final target.
 
     A breadth-first search over put-down poses: the intermediate ones are the object's first
     ``max_intermediate_poses`` stable poses (``stable_rotations``, model frame to world, most
     probable first) turned to ``yaws`` headings at the workcell's object home; the last move must end at one of ``final_targets`` (tried in
-    order). One move is one :func:`find_pick_place`.
+    order). One move is one :func:`find_pick_place` (``envelope``: as there).
 
     Returns
     -------
@@ -366,7 +388,7 @@ def plan_regrasp(panda: franka.Panda, model: trimesh.Trimesh, T_now: np.ndarray,
     # lies and at the intermediate poses are the same for all of them. Put-downs are not shared:
     # their IK starts from the configuration of the search's own pick, and a put-down found
     # from another search's pick planned a back-out that ended in a self-collision.
-    check = _checker or _Checker(panda, model, workcell, seed)
+    check = _checker or _Checker(panda, model, workcell, seed, envelope)
     check.forget_places()
     finals = [np.asarray(T) for T in final_targets]
     vertices = np.asarray(model.vertices)
@@ -397,12 +419,13 @@ def plan_regrasp(panda: franka.Panda, model: trimesh.Trimesh, T_now: np.ndarray,
 
 def execute_pick_place(arm, panda: franka.Panda, model: trimesh.Trimesh, move: PickPlace, *,
                        workcell: Workcell = DEFAULT_WORKCELL, seed: int = 0, time_limit: float = 5.0,
-                       payload_check=None) -> dict:
+                       payload_check=None, envelope: trimesh.Trimesh | None = None) -> dict:
     """Plan and run one pick-and-place on an :class:`~chairprep.robots.interfaces.Arm`.
 
     Approach (planned with OMPL around the object), close in and grasp (straight line), lift
     (straight up), carry and turn (planned with the object attached), descend until contact,
-    open, back out (straight line), and return to the workcell's parking pose.
+    open, back out (straight line), and return to the workcell's parking pose. ``envelope``:
+    as in :func:`find_pick_place`.
 
     Returns
     -------
@@ -418,7 +441,7 @@ def execute_pick_place(arm, panda: franka.Panda, model: trimesh.Trimesh, move: P
         The arm failed (the gripper closed on nothing, the object is too heavy).
     """
     T_obj = move.T_from
-    around = _scene(panda, workcell, [_moved(model, T_obj)])
+    around = _scene(panda, workcell, _placed(model, envelope, T_obj))
     free = _scene(panda, workcell, [])
     T_grasp = T_obj @ move.grasp.T_object_tcp
     paths = {}
@@ -434,7 +457,7 @@ def execute_pick_place(arm, panda: franka.Panda, model: trimesh.Trimesh, move: P
                          "where the tags said")
     if payload_check is not None:
         payload_check()
-    attached = franka.Attachment.from_mesh(_moved(model, T_obj), T_grasp, seed=seed)
+    attached = _attachment(model, envelope, T_obj, T_grasp, seed)
     paths["lift"] = franka.cartesian_path(panda, free, paths["close_in"].waypoints[-1],
                                           _translation([0, 0, _LIFT]) @ T_grasp, attached=attached)
     arm.follow(paths["lift"].interpolate(), holding=True)
@@ -446,7 +469,7 @@ def execute_pick_place(arm, panda: franka.Panda, model: trimesh.Trimesh, move: P
     q_release = arm.joint_positions()
     T_release = panda.fk(q_release)
     T_obj_after = move.T_to  # the robot's belief: it came to rest as commanded
-    around_after = _scene(panda, workcell, [_moved(model, T_obj_after)])
+    around_after = _scene(panda, workcell, _placed(model, envelope, T_obj_after))
     # Fingers that backed out along a steep approach can still be within the object margin (the
     # bar runs along the way out): then the hand goes on along the same line until they are not.
     for k in range(1, _BACK_OUT_LIMIT + 1):
