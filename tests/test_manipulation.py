@@ -72,13 +72,17 @@ def test_no_handle_no_plan(chair):
         M.handle_grasps({0: np.full((4, 4), np.nan)})
 
 
-def test_regrasp_plan_turns_an_upside_down_chair_upright(chair):
+def _upside_down(chair):
+    """The chair upside down at the home, to be turned upright: mesh, arm, grasps, poses."""
     mesh = chair.mesh
     v = np.asarray(mesh.vertices)
-    panda = franka.Panda(WC.arm_base)
     grasps = M.handle_grasps({h.tag_id: np.asarray(h.pose) for h in chair.handles})
-    T_now = M.resting_pose(v, UPSIDE_DOWN, WC.object_home, 0.0)
-    target = M.resting_pose(v, np.eye(3), WC.object_home, 0.0)
+    return (mesh, franka.Panda(WC.arm_base), grasps, M.resting_pose(v, UPSIDE_DOWN, WC.object_home, 0.0),
+            M.resting_pose(v, np.eye(3), WC.object_home, 0.0))
+
+
+def test_regrasp_plan_turns_an_upside_down_chair_upright(chair):
+    mesh, panda, grasps, T_now, target = _upside_down(chair)
     side = np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])
     moves = M.plan_regrasp(panda, mesh, T_now, [target], [np.eye(3), UPSIDE_DOWN, side, side.T], grasps)
     assert 1 <= len(moves) <= 3
@@ -104,12 +108,7 @@ def test_picks_keep_clear_of_an_envelope_around_the_model(chair):
     # What no camera saw may be object: given a closed envelope (here a box around the first
     # plan's pre-grasp hand), the arm does not approach through it (test_unseen checks a held
     # object's envelope against the links).
-    mesh = chair.mesh
-    v = np.asarray(mesh.vertices)
-    panda = franka.Panda(WC.arm_base)
-    grasps = M.handle_grasps({h.tag_id: np.asarray(h.pose) for h in chair.handles})
-    T_now = M.resting_pose(v, UPSIDE_DOWN, WC.object_home, 0.0)
-    target = M.resting_pose(v, np.eye(3), WC.object_home, 0.0)
+    mesh, panda, grasps, T_now, target = _upside_down(chair)
     first = M.find_pick_place(panda, mesh, T_now, [target], grasps)
     assert first is not None
     hand = panda.fk(first.q_pregrasp)[:3, 3]
@@ -122,3 +121,19 @@ def test_picks_keep_clear_of_an_envelope_around_the_model(chair):
     assert not scene.is_valid(first.q_pregrasp)
     for q in (move.q_pregrasp, move.q_grasp):
         assert scene.is_valid(q, ignore_links_for_obstacles=M._FINGER_LINKS)
+
+
+def test_backing_out_near_a_joint_limit_takes_a_shorter_straight_line():
+    # The elbow (joint 4) 0.16 rad from its limit: the full 8 cm back along the approach needs
+    # more than the joint has, 6 cm does not. The hand backs out 6 cm, straight and unturned.
+    panda = franka.Panda()
+    scene = franka.CollisionScene(panda, table_center=(5.0, 5.0), margin=0.0)   # nothing near
+    q = np.array([0.019, 0.804, 2.158, -2.911, 1.897, 2.551, -1.075])
+    T = panda.fk(q)
+    with pytest.raises(PlanningError):
+        franka.cartesian_path(panda, scene, q, T @ M._translation([0, 0, -M._PREGRASP]), steps=20)
+    path = M._back_out(panda, scene, q, handle_id=0)
+    T_end = panda.fk(path.waypoints[-1])
+    np.testing.assert_allclose(T_end[:3, 3], T[:3, 3] - 0.75 * M._PREGRASP * T[:3, 2], atol=2e-3)
+    np.testing.assert_allclose(T_end[:3, :3], T[:3, :3], atol=1e-2)
+    assert np.all(path.waypoints >= franka.JOINT_LOWER) and np.all(path.waypoints <= franka.JOINT_UPPER)

@@ -113,3 +113,32 @@ def test_an_object_too_heavy_for_the_arm_trips_the_payload(chair):
     move = _one_move(twin, chair, np.eye(3))
     with pytest.raises(RobotError, match="payload"):
         M.execute_pick_place(twin.robots().arm, twin.panda, chair.mesh, move)
+
+
+def test_leaving_from_under_an_object_that_settled_onto_the_hand_is_not_a_collision():
+    # The twin's settling does not see the hand. Let go with the fingers 3 cm deep in a box (as
+    # when a released object tips onto the hand), the box settles where it was, around them:
+    # the arm may withdraw from there, but coming back in is a collision again.
+    box = trimesh.creation.box(extents=(0.2, 0.2, 0.2))
+    twin = SimulatedTwin(box, seed=0)
+    arm = twin.robots().arm
+    top = twin.scene.object_world().bounds[1, 2]
+    T = np.eye(4)
+    T[:3, :3] = np.diag([1.0, -1.0, -1.0])          # approaching straight down
+    T[:3, 3] = [WC.object_home[0], WC.object_home[1], top - 0.03]
+    q_in = twin.panda.ik(T, franka.HOME)
+    T_up = T.copy()
+    T_up[2, 3] += 0.15
+    q_out = twin.panda.ik(T_up, q_in)
+    assert q_in is not None and q_out is not None
+    path = np.linspace(q_in, q_out, 30)
+    twin.q = q_in.copy()
+    twin.held = np.linalg.inv(twin.panda.fk(q_in)) @ twin.T_world_object
+    before = twin.T_world_object.copy()
+    arm.open_gripper()
+    np.testing.assert_allclose(twin.T_world_object[:3, 3], before[:3, 3], atol=5e-3)   # it stayed
+    assert twin.resting_on_hand is not None and 9 in twin.resting_on_hand[1]          # on the fingers
+    arm.follow(path)
+    np.testing.assert_array_equal(arm.joint_positions(), q_out)
+    with pytest.raises(RobotError, match="collided"):
+        arm.follow(path[::-1])

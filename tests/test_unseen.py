@@ -7,9 +7,8 @@ import pytest
 import trimesh
 
 from chairprep.errors import InputError
-from chairprep.mesh import _is_closed
 from chairprep.perception import DepthNoise, look_at, place_on_table, render_depth, scan
-from chairprep.perception.unseen import UnseenSpace, unseen_space
+from chairprep.perception.unseen import UnseenSpace, _well_composed, unseen_space
 from chairprep.robots import franka
 
 BOX = (0.2, 0.16, 0.12)
@@ -68,26 +67,33 @@ def test_a_camera_straight_above_leaves_the_shadow_of_a_slab_unseen():
     assert not U.contains([[0.0, 0.0, 0.26], [0.25, 0.25, 0.1]]).any()
 
 
-def test_the_envelope_is_the_closed_boundary_of_the_unseen_voxels():
+def test_the_envelope_is_the_watertight_boundary_of_the_unseen_voxels():
     grid = np.zeros((4, 4, 3), dtype=bool)
     grid[0, 0, 0] = grid[1, 1, 0] = True           # touching only along an edge
-    grid[2:4, 0:3, 1:3] = True                       # a 2 x 3 x 2 block
+    grid[3, 3, 2] = True                             # ...only at a corner of the block's cell (2, 2, 1)
+    grid[2, 2, 1] = True
+    grid[0:2, 2:4, 1:3] = True                       # a 2 x 2 x 2 block
     U = UnseenSpace(origin=np.array([0.1, -0.2, 0.05]), voxel=0.02, unseen=grid)
     m = U.mesh()
-    assert _is_closed(m)
-    assert m.volume == pytest.approx(grid.sum() * 0.02**3, rel=1e-9)
-    # Every face of the surface lies on a voxel face: all vertices on the grid.
+    # A closed 2-manifold (ray-parity inside tests need one): the edge and corner contacts are
+    # filled with the seen cells between them; every unseen voxel stays inside.
+    assert m.is_watertight
+    filled = _well_composed(np.pad(grid, 1))[1:-1, 1:-1, 1:-1]
+    assert filled[grid].all() and filled.sum() > grid.sum()
+    assert filled[0, 1, 0] or filled[1, 0, 0]        # the edge contact is bridged
+    assert m.volume == pytest.approx(filled.sum() * 0.02**3, rel=1e-9)
+    # Every vertex on the grid; normals out of the filled cells.
     k = (m.vertices - U.origin) / U.voxel
     np.testing.assert_allclose(k, np.round(k), atol=1e-9)
-    # Normals point out: a point just outside a face along its normal is in no unseen voxel.
-    out = m.triangles_center + 1e-3 * m.face_normals
-    inn = m.triangles_center - 1e-3 * m.face_normals
-    assert not U.contains(out).any() and U.contains(inn).all()
-    # A held object's envelope that is closed this way is solid for the arm's checks, even
-    # where four faces share an edge (the two diagonal voxels).
+    F = UnseenSpace(origin=U.origin, voxel=U.voxel, unseen=filled)
+    assert not F.contains(m.triangles_center + 1e-3 * m.face_normals).any()
+    assert F.contains(m.triangles_center - 1e-3 * m.face_normals).all()
+    # A held object's envelope is solid for the arm's checks: every unseen centre is inside.
     q = franka._MeshQuery([m])
     centres = U.centres()
     assert q.hits(centres, np.zeros(len(centres))).all()
+    # Air between the block and the single voxels is outside.
+    assert not q.hits(np.array([[0.1 + 0.07, -0.2 + 0.01, 0.05 + 0.05]]), np.zeros(1)).any()
     assert UnseenSpace(origin=np.zeros(3), voxel=0.01, unseen=np.zeros((2, 2, 2), bool)).mesh().is_empty
 
 

@@ -88,10 +88,12 @@ class UnseenSpace:
         return UnseenSpace(origin=self.origin, voxel=self.voxel, unseen=unseen)
 
     def mesh(self) -> trimesh.Trimesh:
-        """The closed boundary of the unseen voxels, world frame: one square (two triangles) per
-        voxel face between an unseen voxel and a seen one or the outside of the box, normals
-        outward. Empty when nothing is unseen."""
-        occ = np.pad(self.unseen, 1)
+        """The watertight boundary of the unseen voxels, world frame: one square (two triangles)
+        per voxel face between an unseen voxel and a seen one or the outside of the box, normals
+        outward. Where two unseen voxels meet only along an edge or at a corner, the seen ones
+        between them count as unseen too (a conservative fill), so that the surface is a closed
+        manifold and inside tests by ray parity hold. Empty when nothing is unseen."""
+        occ = _well_composed(np.pad(self.unseen, 1))
         corners, quads = [], []
         # For each axis, the faces between cells i and i + 1 that differ; the quad's corners are
         # the four grid points of the face, ordered so that the normal points out of the unseen
@@ -120,6 +122,50 @@ class UnseenSpace:
         faces = np.concatenate([inverse[:, [0, 1, 2]], inverse[:, [0, 2, 3]]])
         vertices = self.origin + (points - 1) * self.voxel                   # undo the padding
         return trimesh.Trimesh(vertices, faces, process=False)
+
+
+def _well_composed(occ: np.ndarray) -> np.ndarray:
+    """``occ`` with the seen cells of every critical configuration filled: in a 2 x 2 square of
+    cells, two diagonal cells of one kind and two of the other; in a 2 x 2 x 2 cube, two cells
+    at opposite corners of one kind and six of the other. A set without them has a manifold
+    boundary. Filling only adds cells, so the loop ends."""
+    occ = occ.copy()
+    corners = [np.array(c) for c in np.ndindex(2, 2, 2)]
+    for _ in range(64):
+        fill = np.zeros_like(occ)
+        n = np.array(occ.shape)
+        # Views of the 8 cells of every 2 x 2 x 2 cube, by corner offset.
+        cell = {tuple(c): occ[c[0]:n[0] - 1 + c[0], c[1]:n[1] - 1 + c[1], c[2]:n[2] - 1 + c[2]] for c in corners}
+        mark = {tuple(c): np.zeros(tuple(n - 1), dtype=bool) for c in corners}
+        for axis in range(3):
+            # The squares of the cube's two faces across `axis`.
+            for side in (0, 1):
+                sq = [c for c in corners if c[axis] == side]
+                a, b = [c for c in sq if c[(axis + 1) % 3] == 0]
+                c, d = [c for c in sq if c[(axis + 1) % 3] == 1]
+                # a-d and b-c are the two diagonals of the square (a, b | c, d).
+                if a[(axis + 2) % 3] == 1:
+                    a, b = b, a
+                if c[(axis + 2) % 3] == 1:
+                    c, d = d, c
+                A, B, C, D = (cell[tuple(x)] for x in (a, b, c, d))
+                crit = (A & D & ~B & ~C) | (B & C & ~A & ~D)
+                for x in (a, b, c, d):
+                    mark[tuple(x)] |= crit & ~cell[tuple(x)]
+        count = sum(cell[tuple(c)].astype(np.int8) for c in corners)
+        for c in corners:
+            o = tuple(1 - c)
+            pair = cell[tuple(c)] & cell[o]
+            six_seen = pair & (count == 2)
+            two_seen = ~cell[tuple(c)] & ~cell[o] & (count == 6)
+            for x in corners:
+                mark[tuple(x)] |= (six_seen | two_seen) & ~cell[tuple(x)]
+        for c in corners:
+            fill[c[0]:n[0] - 1 + c[0], c[1]:n[1] - 1 + c[1], c[2]:n[2] - 1 + c[2]] |= mark[tuple(c)]
+        if not fill.any():
+            return occ
+        occ |= fill
+    return occ
 
 
 def unseen_space(frames: Sequence[DepthFrame], lo: Any, hi: Any, voxel: float = 0.01, *,

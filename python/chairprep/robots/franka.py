@@ -34,7 +34,6 @@ import numpy as np
 import trimesh
 
 from ..errors import InputError, PlanningError
-from ..mesh import _is_closed
 
 __all__ = [
     "JOINT_LOWER", "JOINT_UPPER", "HOME", "PAYLOAD", "REACH", "T_FLANGE_TCP", "T_TCP_CAMERA",
@@ -659,9 +658,7 @@ class _MeshQuery:
             v = o3d.core.Tensor(np.asarray(mesh.vertices, dtype=np.float32))
             f = o3d.core.Tensor(np.asarray(mesh.faces, dtype=np.uint32))
             self.scene.add_triangles(v, f)
-            # Closed (every edge crossed as often both ways, which a voxel envelope's edges
-            # shared by four faces also are): the parity of ray crossings tells inside.
-            if mesh.is_watertight or _is_closed(mesh):
+            if mesh.is_watertight:
                 self.closed.add_triangles(v, f)
                 self.has_closed = True
             boxes.append(mesh.bounds)

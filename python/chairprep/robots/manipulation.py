@@ -417,6 +417,50 @@ def plan_regrasp(panda: franka.Panda, model: trimesh.Trimesh, T_now: np.ndarray,
         "no reachable handle where it lies, or no grasp puts it down there")
 
 
+def _back_out(panda: franka.Panda, around: franka.CollisionScene, q_release: np.ndarray, handle_id: int):
+    """The hand's way out after letting go at ``q_release``: straight back along the approach
+    (the TCP's -z), one pre-grasp distance, longer (up to ``_BACK_OUT_LIMIT`` of them) while the
+    hand is still within the margin of the object, shorter (3/4, 1/2) when the full line is not
+    possible. A JointPath ending clear of ``around``, or PlanningError."""
+    T_release = panda.fk(q_release)
+
+    def line(k: float):
+        return franka.cartesian_path(panda, around, q_release, T_release @ _translation([0, 0, -k * _PREGRASP]),
+                                     steps=max(10, round(20 * k)), ignore_links_for_obstacles=_FINGER_LINKS)
+
+    # Fingers that backed out along a steep approach can still be within the object margin (the
+    # bar runs along the way out): then the hand goes on along the same line until they are not.
+    # The descent stops where the object touches, not where it was planned to, so the line out
+    # of the release may run into a joint limit before its end: then a shorter one will do if it
+    # gets the hand clear.
+    try:
+        out = line(1)
+    except PlanningError:
+        out = None
+    if out is None:
+        for k in (0.75, 0.5):
+            try:
+                out = line(k)
+                break
+            except PlanningError:
+                continue
+        if out is None:
+            raise PlanningError(f"the hand cannot back out from handle {handle_id}: the straight line out ends "
+                                f"within {0.5 * _PREGRASP * 100:.0f} cm (a joint limit or the object)")
+    else:
+        for k in range(2, _BACK_OUT_LIMIT + 1):
+            if around.is_valid(out.waypoints[-1]):
+                break
+            try:
+                out = line(k)
+            except PlanningError:
+                break  # the longer line is blocked (the wrist folds into itself): no way out along it
+    if not around.is_valid(out.waypoints[-1]):
+        raise PlanningError(f"the hand does not get clear of the object backing out {_BACK_OUT_LIMIT * _PREGRASP:.2f} m "
+                            f"from handle {handle_id}")
+    return out
+
+
 def execute_pick_place(arm, panda: franka.Panda, model: trimesh.Trimesh, move: PickPlace, *,
                        workcell: Workcell = DEFAULT_WORKCELL, seed: int = 0, time_limit: float = 5.0,
                        payload_check=None, envelope: trimesh.Trimesh | None = None) -> dict:
@@ -467,25 +511,9 @@ def execute_pick_place(arm, panda: franka.Panda, model: trimesh.Trimesh, move: P
     descent = arm.move_until_contact(np.array([0.0, 0.0, -1.0]), _DESCENT, _CONTACT_FORCE)
     arm.open_gripper()
     q_release = arm.joint_positions()
-    T_release = panda.fk(q_release)
     T_obj_after = move.T_to  # the robot's belief: it came to rest as commanded
     around_after = _scene(panda, workcell, _placed(model, envelope, T_obj_after))
-    # Fingers that backed out along a steep approach can still be within the object margin (the
-    # bar runs along the way out): then the hand goes on along the same line until they are not.
-    for k in range(1, _BACK_OUT_LIMIT + 1):
-        try:
-            paths["back_out"] = franka.cartesian_path(panda, around_after, q_release,
-                                                      T_release @ _translation([0, 0, -k * _PREGRASP]),
-                                                      steps=20 * k, ignore_links_for_obstacles=_FINGER_LINKS)
-        except PlanningError:
-            if k == 1:
-                raise
-            break  # the longer line is blocked (the wrist folds into itself): no way out along it
-        if around_after.is_valid(paths["back_out"].waypoints[-1]):
-            break
-    if not around_after.is_valid(paths["back_out"].waypoints[-1]):
-        raise PlanningError(f"the hand does not get clear of the object backing out {_BACK_OUT_LIMIT * _PREGRASP:.2f} m "
-                            f"from handle {move.grasp.handle_id}")
+    paths["back_out"] = _back_out(panda, around_after, q_release, move.grasp.handle_id)
     arm.follow(paths["back_out"].interpolate())
     paths["home"] = franka.plan(around_after, paths["back_out"].waypoints[-1], workcell.arm_park,
                                 time_limit=time_limit, seed=seed)

@@ -411,6 +411,47 @@ class Nao:
         lo, hi = _limits_of(names)
         return bool(((q >= lo - tol) & (q <= hi + tol)).all())
 
+    def _swivel_candidates(self, side: str, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The arm's solutions for shoulder-to-hand vectors ``d (n, 3)`` (torso frame, on the
+        reachable shell) over the swivel grid: ``q (n, K, 5)`` (wrist yaw 0) and ``ok (n, K)``,
+        where the elbow and shoulder angles exist and the first four joints are within their
+        limits. K = 4 per grid yaw: two elbow rolls, two shoulder rolls."""
+        n = len(d)
+        sy = _SY[side]
+        u1, e, L2 = self.upper[0], sy * self.upper[1], self.lower + self.hand_x
+        ey = self._ey_grid
+        # |elbow offset + forearm|^2 = |d|^2 fixes the elbow roll for each elbow yaw (the swivel).
+        A = 2 * u1 * L2
+        B = 2 * e * L2 * np.cos(ey)                                           # (m,)
+        C = np.einsum("ij,ij->i", d, d) - u1 ** 2 - e ** 2 - L2 ** 2          # (n,)
+        ratio = C[:, None] / np.hypot(A, B)[None]                             # (n, m)
+        ok_e = np.abs(ratio) <= 1.0
+        gam = np.arctan2(B, A)
+        ac = np.arccos(np.clip(ratio, -1.0, 1.0))
+        er = _wrap(np.stack([gam + ac, gam - ac], -1))                        # (n, m, 2)
+        eyb = np.broadcast_to(ey[None, :, None], er.shape)
+        ser = np.sin(er)
+        vx = u1 + L2 * np.cos(er)
+        vy = e + L2 * ser * np.cos(eyb)
+        vz = L2 * ser * np.sin(eyb)
+        # Shoulder roll brings the arm's y to the target's (pitch about y keeps it), then pitch
+        # turns the x-z part onto the target.
+        s = d[:, 1, None, None] / np.maximum(np.hypot(vx, vy), 1e-12)
+        ok_s = np.abs(s) <= 1.0
+        asn = np.arcsin(np.clip(s, -1.0, 1.0))
+        delta = np.arctan2(vy, vx)
+        sr = _wrap(np.stack([asn - delta, np.pi - asn - delta], -1))          # (n, m, 2, 2)
+        wx = vx[..., None] * np.cos(sr) - vy[..., None] * np.sin(sr)
+        sp = _wrap(np.arctan2(np.broadcast_to(vz[..., None], sr.shape), wx)
+                   - np.arctan2(d[:, 2], d[:, 0])[:, None, None, None])
+        K = sr[0].size
+        q4 = np.stack([sp, sr, np.broadcast_to(eyb[..., None], sr.shape), np.broadcast_to(er[..., None], sr.shape),
+                       np.zeros_like(sp)], -1).reshape(n, K, 5)
+        ok = np.broadcast_to(ok_e[:, :, None, None] & ok_s[..., None], sr.shape).reshape(n, K)
+        lo, hi = _limits_of(ARM_JOINTS[side])
+        ok = ok & ((q4[..., :4] >= lo[:4]) & (q4[..., :4] <= hi[:4])).all(axis=2)
+        return q4, ok
+
     def _ik_torso(self, side: str, p: np.ndarray, palm: np.ndarray | None, q_ref: np.ndarray | None,
                   ref_weight: float, tol: float) -> np.ndarray | None:
         sy = _SY[side]
@@ -426,40 +467,9 @@ class Nao:
             if abs(r_c - r) > tol:
                 return None
             d = d * (r_c / r)
-        u1, e, L2 = self.upper[0], sy * self.upper[1], self.lower + self.hand_x
-        ey = self._ey_grid
-        # |elbow offset + forearm|^2 = |d|^2 fixes the elbow roll for each elbow yaw (the swivel).
-        A = 2 * u1 * L2
-        B = 2 * e * L2 * np.cos(ey)
-        C = d @ d - u1 ** 2 - e ** 2 - L2 ** 2
-        Rab = np.hypot(A, B)
-        ratio = C / Rab
-        ok_e = np.abs(ratio) <= 1.0
-        gam = np.arctan2(B, A)
-        ac = np.arccos(np.clip(ratio, -1.0, 1.0))
-        er = _wrap(np.stack([gam + ac, gam - ac], -1))                  # (m, 2)
-        eyb = np.broadcast_to(ey[:, None], er.shape)
-        vx = u1 + L2 * np.cos(er)
-        vy = e + L2 * np.sin(er) * np.cos(eyb)
-        vz = L2 * np.sin(er) * np.sin(eyb)
-        # Shoulder roll brings the arm's y to the target's (pitch about y keeps it), then pitch
-        # turns the x-z part onto the target.
-        rho = np.hypot(vx, vy)
-        s = d[1] / np.maximum(rho, 1e-12)
-        ok_s = np.abs(s) <= 1.0
-        asn = np.arcsin(np.clip(s, -1.0, 1.0))
-        delta = np.arctan2(vy, vx)
-        sr = _wrap(np.stack([asn - delta, np.pi - asn - delta], -1))    # (m, 2, 2)
-        vx4, vy4, vz4 = (np.broadcast_to(a[..., None], sr.shape) for a in (vx, vy, vz))
-        wx = vx4 * np.cos(sr) - vy4 * np.sin(sr)
-        sp = _wrap(np.arctan2(vz4, wx) - math.atan2(d[2], d[0]))
-        er4 = np.broadcast_to(er[..., None], sr.shape)
-        ey4 = np.broadcast_to(eyb[..., None], sr.shape)
-        ok = np.broadcast_to(ok_e[:, None, None], sr.shape) & ok_s[..., None]
-        q4 = np.stack([sp, sr, ey4, er4, np.zeros_like(sp)], -1).reshape(-1, 5)
-        ok = ok.reshape(-1)
+        q4, ok = self._swivel_candidates(side, d[None])
+        q4, ok = q4[0], ok[0]
         lo, hi = _limits_of(ARM_JOINTS[side])
-        ok &= ((q4[:, :4] >= lo[:4]) & (q4[:, :4] <= hi[:4])).all(axis=1)
         if not ok.any():
             return None
         q4 = q4[ok]
@@ -503,35 +513,10 @@ class Nao:
         r_c = np.clip(r, self.reach_min + 1e-9, self.reach_max - 1e-9)
         valid = (r >= 1e-9) & (np.abs(r_c - r) <= tol)
         d = d * (r_c / np.maximum(r, 1e-300))[:, None]
-        u1, e, L2 = self.upper[0], sy * self.upper[1], self.lower + self.hand_x
-        ey = self._ey_grid
-        A = 2 * u1 * L2
-        B = 2 * e * L2 * np.cos(ey)                                           # (m,)
-        C = np.einsum("ij,ij->i", d, d) - u1 ** 2 - e ** 2 - L2 ** 2          # (n,)
-        ratio = C[:, None] / np.hypot(A, B)[None]                             # (n, m)
-        ok_e = np.abs(ratio) <= 1.0
-        gam = np.arctan2(B, A)
-        ac = np.arccos(np.clip(ratio, -1.0, 1.0))
-        er = _wrap(np.stack([gam + ac, gam - ac], -1))                        # (n, m, 2)
-        eyb = np.broadcast_to(ey[None, :, None], er.shape)
-        ser = np.sin(er)
-        vx = u1 + L2 * np.cos(er)
-        vy = e + L2 * ser * np.cos(eyb)
-        vz = L2 * ser * np.sin(eyb)
-        s = d[:, 1, None, None] / np.maximum(np.hypot(vx, vy), 1e-12)
-        ok_s = np.abs(s) <= 1.0
-        asn = np.arcsin(np.clip(s, -1.0, 1.0))
-        delta = np.arctan2(vy, vx)
-        sr = _wrap(np.stack([asn - delta, np.pi - asn - delta], -1))          # (n, m, 2, 2)
-        wx = vx[..., None] * np.cos(sr) - vy[..., None] * np.sin(sr)
-        sp = _wrap(np.arctan2(np.broadcast_to(vz[..., None], sr.shape), wx)
-                   - np.arctan2(d[:, 2], d[:, 0])[:, None, None, None])
-        K = sr[0].size
-        q4 = np.stack([sp, sr, np.broadcast_to(eyb[..., None], sr.shape), np.broadcast_to(er[..., None], sr.shape),
-                       np.zeros_like(sp)], -1).reshape(n, K, 5)
-        ok = np.broadcast_to(ok_e[:, :, None, None] & ok_s[..., None], sr.shape).reshape(n, K) & valid[:, None]
+        q4, ok = self._swivel_candidates(side, d)
+        ok &= valid[:, None]
+        K = q4.shape[1]
         lo, hi = _limits_of(ARM_JOINTS[side])
-        ok &= ((q4[..., :4] >= lo[:4]) & (q4[..., :4] <= hi[:4])).all(axis=2)
         ri, ci = np.nonzero(ok)
         if len(ri) == 0:
             return q_out, ok_out

@@ -84,8 +84,12 @@ class _TwinArm:
                 f"the object weighs {t.object_mass:.2f} kg, more than the Panda's {franka.PAYLOAD:g} kg payload: "
                 "the arm stopped (a payload reflex) when lifting it")
         scene = t._true_scene()
-        # Closing in on a handle and backing out of it, the hand and fingers touch the object.
+        # Closing in on a handle and backing out of it, the hand and fingers touch the object;
+        # so they do leaving from under an object that settled onto them when let go.
         allowed = _FINGER_LINKS if t._near_handle(path[0]) or t._near_handle(path[-1]) else ()
+        if t.resting_on_hand is not None and np.abs(path[0] - t.resting_on_hand[0]).max() < 1e-9:
+            allowed = t.resting_on_hand[1]
+        t.resting_on_hand = None
         for i in list(range(0, len(path), _CHECK_EVERY)) + [len(path) - 1]:
             q = path[i]
             attached = t._held_attachment(q) if t.held is not None else None
@@ -288,6 +292,9 @@ class SimulatedTwin:
         self.panda = franka.Panda(workcell.arm_base)
         self.q = np.array(workcell.arm_park, dtype=np.float64)
         self.held: np.ndarray | None = None  # T_tcp_file while grasped
+        # When a released object settled onto the hand: the arm's configuration and the links
+        # under the object (with the hand and fingers), until the arm next moves.
+        self.resting_on_hand: tuple[np.ndarray, tuple[int, ...]] | None = None
         self.gripper_closed = False
         self.nao_se2 = np.array(workcell.nao_start, dtype=np.float64)
         if bear is None:
@@ -380,4 +387,15 @@ class SimulatedTwin:
         self.held = None
         settled = self._place(self.loaded, T[:3, :3], self._next_seed(), table_size=tuple(self.workcell.table_size))
         self.scene = self._shifted(settled, ((low[0] + high[0]) / 2, (low[1] + high[1]) / 2))
-        self._log("release", {"T_world_object": self.scene.T_world_object, "released_at": T})
+        # The settling does not see the hand: an object that tips as it is let go comes to rest
+        # where the open hand still is. A real one would lean on the hand and drop into that
+        # pose as the hand slides out from under it, so the way out of there is not a collision.
+        hand = franka.CollisionScene(self.panda, table_center=(1e3, 1e3),   # the object alone, no table
+                                     obstacles=[self.scene.object_world()], margin=0.0)
+        links = range(len(franka.LINK_NAMES))
+        under = tuple(k for k in links
+                      if not hand.is_valid(self.q, ignore_links_for_obstacles=[j for j in links if j != k]))
+        if under:
+            self.resting_on_hand = (self.q.copy(), tuple(sorted(set(under) | set(_FINGER_LINKS))))
+        self._log("release", {"T_world_object": self.scene.T_world_object, "released_at": T,
+                              "resting_on": [franka.LINK_NAMES[k] for k in under]})
