@@ -649,6 +649,32 @@ def test_batched_ik_matches_one_target_ik():
                 np.testing.assert_allclose(q[i], one, atol=1e-9)
 
 
+def test_batched_balance_matches_the_one_posture_check():
+    # The screening's balance test (trunk moments tabulated per posture, arms added in a batch)
+    # says what Nao.center_of_mass and the support polygon say, posture by posture.
+    table = nao._posture_table()
+    rng = np.random.default_rng(5)
+    J = rng.integers(0, len(table.Q), 300)
+    arms = {}
+    for s in "LR":
+        lo, hi = nao._limits_of(nao.ARM_JOINTS[s])
+        arms[s] = rng.uniform(lo, hi, (len(J), 5))
+    # A 4 cm margin, so that random arms leave about a quarter of the postures unbalanced.
+    batch = nao._balanced_batch(table, J, arms["L"], arms["R"], margin=0.04)
+    robot = nao.Nao()
+    one = np.array([robot._balanced(np.zeros(3), table.Q[j], arms["L"][k], arms["R"][k], margin=0.04)
+                    for k, j in enumerate(J)])
+    assert 30 < one.sum() < len(J) - 30
+    np.testing.assert_array_equal(batch, one)
+    # And the centre of mass itself: the trunk's tabulated moment plus the arms'.
+    k, j = 7, J[7]
+    com = robot.center_of_mass(np.zeros(3), table.Q[j], arms["L"][k], arms["R"][k])
+    R, o = table.T_tb[j, :3, :3], table.T_tb[j, :3, 3]
+    moment = table.com_trunk[j] + sum(R @ nao._arm_moment(*robot._arm_points(s, arms[s][k])[:4]) + nao._ARM_MASS * o
+                                      for s in "LR")
+    np.testing.assert_allclose(moment / nao._TOTAL_MASS, com, atol=1e-12)
+
+
 def test_batched_capsule_check_matches_clearance(chair):
     rng = np.random.default_rng(4)
     c = nao._Chair(chair)

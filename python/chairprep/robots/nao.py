@@ -754,31 +754,49 @@ class Nao:
 
     def _com(self, base, q_legs, qL, qR) -> np.ndarray:
         ank, knee, hip, T, arms = self._body(base, q_legs, qL, qR)
-        R, o = T[:3, :3], T[:3, 3]
+        acc = self._trunk_moment(T[:3, :3], T[:3, 3], ank, knee, hip)
+        for side in "LR":
+            acc = acc + _arm_moment(*arms[side])
+        return acc / _TOTAL_MASS
+
+    def _trunk_moment(self, R, o, ank, knee, hip) -> np.ndarray:
+        """Mass times centre of mass of the torso, head and legs (the torso at rotation ``R``,
+        origin ``o``; joint points of the legs), in their frame."""
         m = _MASS
         acc = m["torso"] * (R @ [0.0, 0.0, 0.043] + o) + m["head"] * (R @ [0.0, 0.0, self.neck_z + 0.05] + o)
-        total = m["torso"] + m["head"]
-        for i, side in enumerate(("L", "R")):
-            S, E, W, H = arms[side]
+        for i in range(2):
             foot = ank[i].copy()
             foot[2] = 0.02
-            for mass, p in ((m["shoulder"], S), (m["upper_arm"], (S + E) / 2), (m["forearm"], (E + W) / 2),
-                            (m["hand"], (W + H) / 2), (m["hip"], hip[i]), (m["thigh"], (hip[i] + knee[i]) / 2),
-                            (m["tibia"], (knee[i] + ank[i]) / 2), (m["foot"], foot)):
-                acc = acc + mass * p
-                total += mass
-        return acc / total
+            acc = acc + m["hip"] * hip[i] + m["thigh"] * (hip[i] + knee[i]) / 2 + m["tibia"] * (knee[i] + ank[i]) / 2 \
+                + m["foot"] * foot
+        return acc
+
+    @property
+    def support_polygon(self) -> np.ndarray:
+        """The convex hull of both soles, base frame (x forward), metres: where the centre of
+        mass must stay."""
+        if not hasattr(self, "_support"):
+            self._support = _convex_hull_2d(np.vstack(self._feet(np.zeros(3))))
+        return self._support
 
     def _balanced(self, base, q_legs, qL, qR, margin: float = 0.01) -> bool:
         com = self._com(base, q_legs, qL, qR)[:2]
         # The support polygon is fixed in the base frame: the CoM goes there instead.
-        if not hasattr(self, "_support"):
-            self._support = _convex_hull_2d(np.vstack(self._feet(np.zeros(3))))
         c, s = math.cos(base[2]), math.sin(base[2])
         d = com - base[:2]
         local = np.array([[c * d[0] + s * d[1], -s * d[0] + c * d[1]]])
-        return _signed_distance_convex(local, self._support)[0] <= -margin
+        return _signed_distance_convex(local, self.support_polygon)[0] <= -margin
 
+
+def _arm_moment(S, E, W, H) -> np.ndarray:
+    """Mass times centre of mass of an arm from its shoulder, elbow, wrist and hand points
+    (arrays of shape (..., 3)): the shoulder, and each link at its middle."""
+    m = _MASS
+    return m["shoulder"] * S + m["upper_arm"] * (S + E) / 2 + m["forearm"] * (E + W) / 2 + m["hand"] * (W + H) / 2
+
+
+_ARM_MASS = sum(_MASS[k] for k in ("shoulder", "upper_arm", "forearm", "hand"))
+_TOTAL_MASS = _MASS["torso"] + _MASS["head"] + 2 * (_ARM_MASS + sum(_MASS[k] for k in ("hip", "thigh", "tibia", "foot")))
 
 NAO = Nao()
 """A shared :class:`Nao` (it holds no state besides constants)."""
@@ -2216,23 +2234,9 @@ class _PostureTable:
         self.trunk_names = tuple(c.name for c in caps[0])
         self.trunk_radii = np.array([c.radius for c in caps[0]])
         self.trunk = np.stack([[np.stack([c.p0, c.p1]) for c in cs] for cs in caps])   # (np, k, 2, 3)
-        # The centre of mass of everything but the arms (mass-weighted sum), base frame.
-        m = _MASS
-        acc = []
-        for q, T in zip(self.Q, self.T_tb):
-            ank, knee, hip, _ = NAO._leg_chain(zero, q)
-            R, o = T[:3, :3], T[:3, 3]
-            a = m["torso"] * (R @ [0.0, 0.0, 0.043] + o) + m["head"] * (R @ [0.0, 0.0, NAO.neck_z + 0.05] + o)
-            for i in range(2):
-                foot = ank[i].copy()
-                foot[2] = 0.02
-                a = a + m["hip"] * hip[i] + m["thigh"] * (hip[i] + knee[i]) / 2 + m["tibia"] * (knee[i] + ank[i]) / 2 \
-                    + m["foot"] * foot
-            acc.append(a)
-        self.com_trunk = np.array(acc)
-        self.mass = m["torso"] + m["head"] + 2 * sum(m[k] for k in ("shoulder", "upper_arm", "forearm", "hand", "hip",
-                                                                    "thigh", "tibia", "foot"))
-        self.support = _convex_hull_2d(np.vstack(NAO._feet(np.zeros(3))))
+        # Mass times centre of mass of everything but the arms, base frame.
+        self.com_trunk = np.array([NAO._trunk_moment(T[:3, :3], T[:3, 3], *NAO._leg_chain(zero, q)[:3])
+                                   for q, T in zip(self.Q, self.T_tb)])
         for a in (self.C, self.P, self.H, self.Q, self.T_tb, self.trunk, self.com_trunk, *self.shoulders.values()):
             a.setflags(write=False)
 
@@ -2276,15 +2280,12 @@ def _arm_capsules(qL, qR, R_t, o_t):
 def _balanced_batch(table: _PostureTable, J: np.ndarray, qL: np.ndarray, qR: np.ndarray,
                     margin: float = 0.01) -> np.ndarray:
     """:meth:`Nao._balanced` for postures ``J`` and arm angles ``(n, 5)``, in the base frame."""
-    m = _MASS
     R, o = table.T_tb[J, :3, :3], table.T_tb[J, :3, 3]
     acc = table.com_trunk[J].copy()
     for side, q in (("L", qL), ("R", qR)):
-        S, E, W, H = NAO._arm_points(side, q)[:4]
-        arm = m["shoulder"] * S + m["upper_arm"] * (S + E) / 2 + m["forearm"] * (E + W) / 2 + m["hand"] * (W + H) / 2
-        acc += np.einsum("nij,nj->ni", R, arm) + (m["shoulder"] + m["upper_arm"] + m["forearm"] + m["hand"]) * o
-    com = acc[:, :2] / table.mass
-    return _signed_distance_convex(com, table.support) <= -margin
+        # Arm points are in the torso frame: the arm's moment turns with it, its mass moves with o.
+        acc += np.einsum("nij,nj->ni", R, _arm_moment(*NAO._arm_points(side, q)[:4])) + _ARM_MASS * o
+    return _signed_distance_convex(acc[:, :2] / _TOTAL_MASS, NAO.support_polygon) <= -margin
 
 
 def _bear_hand_targets(T_b, hands_bear, palms_bear):
