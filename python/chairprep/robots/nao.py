@@ -2385,16 +2385,18 @@ def _motion(base, carry, place_posture, T_rel, top, hands_bear, palms_bear, size
     for blend in _POSTURE_BLENDS:
         end = arc[-1] if blend == "way" else arc[n1]
         u = np.minimum(1.0, arc / end) if end > 0 else np.ones(len(pts))
-        out = _follow(base, pts, u, place_posture, qL, qR, T_rel, top, hands_bear, palms_bear, size, chair)
+        out = _follow(base, pts, u, place_posture, qL, qR, T_rel, top, hands_bear, palms_bear, size, chair,
+                      n1 + 1 if clear else 0)
         if not isinstance(out, str) or end <= 0 or out.startswith(REASON_BEAR_COLLISION):
             return out  # the bear's path is the same either way
         first = first or out
     return first
 
 
-def _follow(base, pts, u, place_posture, qL, qR, T_rel, top, hands_bear, palms_bear, size, chair):
+def _follow(base, pts, u, place_posture, qL, qR, T_rel, top, hands_bear, palms_bear, size, chair, box_from=0):
     """The bear along ``pts`` with the body ``u`` (0 carry .. 1 place posture) of the way to
-    the place posture at each point: the trajectory or the reason it fails (:func:`_motion`)."""
+    the place posture at each point: the trajectory or the reason it fails (:func:`_motion`).
+    The bear's box is checked from point ``box_from`` on (before it, found clear already)."""
     lo, hi = _box_lo_hi(size)
     p2 = T_rel[:3, 3]
     crouch, lean, shift = place_posture
@@ -2425,7 +2427,7 @@ def _follow(base, pts, u, place_posture, qL, qR, T_rel, top, hands_bear, palms_b
         # In the last 2 cm of the descent the bear may touch the seat: its box is checked above
         # the seat zone only.
         lo[2] = max(0.0, top + _SEAT_ZONE - p[2]) if p[2] < p2[2] + _DESCENT + 1e-9 else 0.0
-        if chair.box_hits(T_b, lo, hi):
+        if k >= box_from and chair.box_hits(T_b, lo, hi):
             return REASON_BEAR_COLLISION + f" (step {k} of {len(pts) - 1})"
         traj.append(np.concatenate([ql, q["L"], q["R"]]))
     return np.array(traj), pts, min_clear
