@@ -897,6 +897,9 @@ def _accessible_pose(d: dict, imagination, model: trimesh.Trimesh, T_world_model
     toward_nao = math.atan2(nao_start[1] - workcell.object_home[1], nao_start[0] - workcell.object_home[0])
     tried, reasons = 0, {}
     checker = manipulation._Checker(panda, model, workcell, seed)  # one model, one start: shared
+    # Its sides at 45 % of its height first; higher on its sides and by its head where an
+    # armchair's armrests meet the hands and arms there.
+    grips = bear.grips()
 
     def why(reason: str) -> None:
         reasons[reason] = reasons.get(reason, 0) + 1
@@ -932,11 +935,9 @@ def _accessible_pose(d: dict, imagination, model: trimesh.Trimesh, T_world_model
             except InputError as exc:
                 why(str(exc))
                 continue
-            # Its sides at 45 % of its height first; higher on its sides and by its head
-            # where an armchair's armrests meet the hands and arms there.
             seating = nao.plan_seating(T_bear[:3, 3], yaw_sit, chair, bear.size,
                                        obstacles=[workcell.arm_footprint()], bounds=workcell.walk_bounds, seed=seed,
-                                       grips=bear.grips())
+                                       grips=grips)
             if not seating.feasible:
                 why(seating.reason)
                 continue

@@ -130,38 +130,34 @@ def _well_composed(occ: np.ndarray) -> np.ndarray:
     at opposite corners of one kind and six of the other. A set without them has a manifold
     boundary. Filling only adds cells, so the loop ends."""
     occ = occ.copy()
-    corners = [np.array(c) for c in np.ndindex(2, 2, 2)]
+    corners = list(np.ndindex(2, 2, 2))
+
+    def view(a: np.ndarray, c: tuple) -> np.ndarray:
+        """The cell at corner offset ``c`` of every 2 x 2 x 2 cube of the grid."""
+        return a[tuple(slice(k, n - 1 + k) for k, n in zip(c, a.shape))]
+
     for _ in range(64):
-        fill = np.zeros_like(occ)
-        n = np.array(occ.shape)
-        # Views of the 8 cells of every 2 x 2 x 2 cube, by corner offset.
-        cell = {tuple(c): occ[c[0]:n[0] - 1 + c[0], c[1]:n[1] - 1 + c[1], c[2]:n[2] - 1 + c[2]] for c in corners}
-        mark = {tuple(c): np.zeros(tuple(n - 1), dtype=bool) for c in corners}
+        cell = {c: view(occ, c) for c in corners}
+        bad = {c: np.zeros_like(cell[c]) for c in corners}   # where the cube's corner c is filled
         for axis in range(3):
-            # The squares of the cube's two faces across `axis`.
+            u, v = [k for k in range(3) if k != axis]
             for side in (0, 1):
-                sq = [c for c in corners if c[axis] == side]
-                a, b = [c for c in sq if c[(axis + 1) % 3] == 0]
-                c, d = [c for c in sq if c[(axis + 1) % 3] == 1]
-                # a-d and b-c are the two diagonals of the square (a, b | c, d).
-                if a[(axis + 2) % 3] == 1:
-                    a, b = b, a
-                if c[(axis + 2) % 3] == 1:
-                    c, d = d, c
-                A, B, C, D = (cell[tuple(x)] for x in (a, b, c, d))
-                crit = (A & D & ~B & ~C) | (B & C & ~A & ~D)
-                for x in (a, b, c, d):
-                    mark[tuple(x)] |= crit & ~cell[tuple(x)]
-        count = sum(cell[tuple(c)].astype(np.int8) for c in corners)
-        for c in corners:
-            o = tuple(1 - c)
-            pair = cell[tuple(c)] & cell[o]
-            six_seen = pair & (count == 2)
-            two_seen = ~cell[tuple(c)] & ~cell[o] & (count == 6)
+                face = [c for c in corners if c[axis] == side]
+                d1 = [cell[c] for c in face if c[u] == c[v]]
+                d2 = [cell[c] for c in face if c[u] != c[v]]
+                crit = (d1[0] & d1[1] & ~d2[0] & ~d2[1]) | (d2[0] & d2[1] & ~d1[0] & ~d1[1])
+                for c in face:
+                    bad[c] |= crit
+        count = sum(cell[c].astype(np.int8) for c in corners)
+        for c in corners[:4]:   # the four corner-to-corner diagonals of the cube
+            o = tuple(1 - k for k in c)
+            crit = (cell[c] & cell[o] & (count == 2)) | (~cell[c] & ~cell[o] & (count == 6))
             for x in corners:
-                mark[tuple(x)] |= (six_seen | two_seen) & ~cell[tuple(x)]
+                bad[x] |= crit
+        fill = np.zeros_like(occ)
         for c in corners:
-            fill[c[0]:n[0] - 1 + c[0], c[1]:n[1] - 1 + c[1], c[2]:n[2] - 1 + c[2]] |= mark[tuple(c)]
+            f = view(fill, c)
+            f |= bad[c] & ~cell[c]
         if not fill.any():
             return occ
         occ |= fill

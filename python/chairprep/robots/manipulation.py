@@ -433,21 +433,17 @@ def _back_out(panda: franka.Panda, around: franka.CollisionScene, q_release: np.
     # The descent stops where the object touches, not where it was planned to, so the line out
     # of the release may run into a joint limit before its end: then a shorter one will do if it
     # gets the hand clear.
-    try:
-        out = line(1)
-    except PlanningError:
-        out = None
+    out = None
+    for first in (1, 0.75, 0.5):
+        try:
+            out = line(first)
+            break
+        except PlanningError:
+            continue
     if out is None:
-        for k in (0.75, 0.5):
-            try:
-                out = line(k)
-                break
-            except PlanningError:
-                continue
-        if out is None:
-            raise PlanningError(f"the hand cannot back out from handle {handle_id}: the straight line out ends "
-                                f"within {0.5 * _PREGRASP * 100:.0f} cm (a joint limit or the object)")
-    else:
+        raise PlanningError(f"the hand cannot back out from handle {handle_id}: the straight line out ends "
+                            f"within {0.5 * _PREGRASP * 100:.0f} cm (a joint limit or the object)")
+    if first == 1:
         for k in range(2, _BACK_OUT_LIMIT + 1):
             if around.is_valid(out.waypoints[-1]):
                 break
