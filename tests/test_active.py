@@ -243,6 +243,8 @@ def test_icp_recovers_a_known_transform(with_normals):
     assert t_err < 0.005 and math.degrees(r_err) < 1.0, (t_err, math.degrees(r_err))
     assert result.fitness > 0.9 and result.inlier_rmse < 0.004
     assert not result.transform.flags.writeable
+    # Repeatable to the bit: the physics downstream would turn the last bits into other sittings.
+    np.testing.assert_array_equal(register(source, target, **kwargs).transform, result.transform)
     # From this far guess with only a fine level, plain ICP cannot get there: the levels matter.
     # (With normals, the fine level alone sometimes does: pairs facing away are rejected.)
     if not with_normals:

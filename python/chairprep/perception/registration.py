@@ -161,14 +161,14 @@ def register(
 
     At each level (voxel sizes decreasing) both clouds are voxel-downsampled and ICP runs from
     the previous level's result, pairing every source point with its nearest target point at
-    most 2 voxels away and minimising the distances along the target normals
-    (Open3D's ``TransformationEstimationPointToPlane``). Coarse levels pull in a rough initial
-    guess; fine ones give the precision. Points seen in only one of two scans find no partner
+    most 2 voxels away and minimising the distances along the target normals (Gauss-Newton
+    steps of point-to-plane ICP). Coarse levels pull in a rough initial guess; fine ones give
+    the precision. Points seen in only one of two scans find no partner
     within the correspondence distance and are ignored, which is what makes partial overlap
     (two scans of an object in two poses) work.
 
     - Without normals, the target's are estimated at each level from its neighbours (within
-      3 voxels) and Open3D's ``registration_icp`` runs.
+      3 voxels, Open3D) and every nearest pair counts.
     - With the outward normals of both clouds (``source_normals`` and ``target_normals``, e.g.
       the vertex normals of two reconstructed meshes), pairs whose normals differ by more than
       ``max_normal_angle`` are rejected at every iteration, and the target's own normals are
@@ -176,8 +176,7 @@ def register(
       underside of a seat in one, its top in the other, 3 cm apart and facing opposite ways.
       Nearest neighbours pair them, and plain ICP drags the estimate by the seat's thickness
       (measured: 17 mm on an overturned armchair, 1.5 mm with the test); facing surfaces never
-      pass it. Open3D's ``registration_icp`` cannot filter pairs, so this runs its own loop
-      (``scipy`` nearest neighbours, Open3D's point-to-plane step).
+      pass it.
 
     Parameters
     ----------
@@ -215,7 +214,9 @@ def register(
 
     Notes
     -----
-    Open3D sums over threads, so results may differ from run to run in the last bits.
+    The loop is Open3D's point-to-plane ICP (downsampling and normals by Open3D, pairs by
+    ``scipy``), but the steps are solved in numpy: Open3D sums over threads, and its results
+    differ from run to run in the last bits. Here the same clouds give the same transform.
 
     Along a direction in which no surface seen in both clouds constrains the motion, ICP has
     nothing to go by and the estimate stays near the initial one, but artefacts of the two
@@ -273,20 +274,12 @@ def register(
                 f"at voxel size {voxel:.3g} m (level {level}) a cloud has fewer than 10 points: "
                 "give finer voxel_sizes")
         distance = _CORRESPONDENCE_VOXELS * voxel
-        estimation = (o3d.pipelines.registration.TransformationEstimationPointToPlane(
-            o3d.pipelines.registration.TukeyLoss(k=voxel)) if robust
-            else o3d.pipelines.registration.TransformationEstimationPointToPlane())
-        if oriented:
-            T, fitness, rmse = _oriented_icp(src, tgt, T, distance, math.cos(max_normal_angle), estimation, n_iter)
-        else:
+        if not oriented:
             tgt.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(
                 radius=_NORMAL_RADIUS_VOXELS * voxel, max_nn=_NORMAL_NN))
-            result = o3d.pipelines.registration.registration_icp(
-                src, tgt, distance, T, estimation,
-                o3d.pipelines.registration.ICPConvergenceCriteria(
-                    relative_fitness=1e-7, relative_rmse=1e-7, max_iteration=n_iter))
-            T = np.array(result.transformation, dtype=np.float64)
-            fitness, rmse = float(result.fitness), float(result.inlier_rmse)
+        T, fitness, rmse = _icp(np.asarray(src.points), np.asarray(src.normals) if oriented else None,
+                                np.asarray(tgt.points), np.asarray(tgt.normals), T, distance,
+                                math.cos(max_normal_angle), voxel if robust else None, n_iter)
         if fitness == 0.0:
             raise InputError(
                 f"ICP found no point pairs within {distance:.3g} m at level {level}: the initial guess is "
@@ -429,43 +422,65 @@ def _ransac(source: np.ndarray, f_source: np.ndarray, target: np.ndarray, f_targ
     return best, float(np.mean(d < distance))
 
 
-def _oriented_icp(src, tgt, T: np.ndarray, distance: float, min_cos: float, estimation,
-                  max_iterations: int) -> tuple[np.ndarray, float, float]:
-    """ICP from ``T`` pairing nearest neighbours within ``distance`` whose normals agree
-    (cosine above ``min_cos``); returns the transform, the fitness and the inlier RMSE."""
-    import open3d as o3d
+def _icp(S: np.ndarray, SN: np.ndarray | None, Q: np.ndarray, QN: np.ndarray, T: np.ndarray, distance: float,
+         min_cos: float, tukey: float | None, max_iterations: int) -> tuple[np.ndarray, float, float]:
+    """Point-to-plane ICP of ``S`` onto ``Q`` (normals ``QN``) from ``T``: nearest neighbours
+    within ``distance``, whose normals agree (cosine above ``min_cos``) when the source has
+    normals ``SN``; residuals weighted by Tukey's biweight of scale ``tukey`` (None: least
+    squares). Returns the transform, the fitness and the inlier RMSE.
+
+    The Gauss-Newton step is solved here in numpy rather than by Open3D's
+    ``TransformationEstimationPointToPlane``, whose threaded sums differ in the last bits from
+    run to run; the physics downstream turns those bits into another complete model and other
+    sittings (measured: the demo's correct sittings 4, 6 or 7 in three runs of one input)."""
     from scipy.spatial import cKDTree
 
-    S, SN = np.asarray(src.points), np.asarray(src.normals)
-    Q, QN = np.asarray(tgt.points), np.asarray(tgt.normals)
     tree = cKDTree(Q)
-    moved = o3d.geometry.PointCloud()
 
     def pairs(T):
         P = S @ T[:3, :3].T + T[:3, 3]
         d, j = tree.query(P, distance_upper_bound=distance)
-        found = np.isfinite(d)
-        j = np.where(found, j, 0)
-        ok = found & (np.einsum("ij,ij->i", SN @ T[:3, :3].T, QN[j]) >= min_cos)
+        ok = np.isfinite(d)
+        j = np.where(ok, j, 0)
+        if SN is not None:
+            ok &= np.einsum("ij,ij->i", SN @ T[:3, :3].T, QN[j]) >= min_cos
         return P, d, j, ok
 
     for _ in range(max_iterations):
         P, d, j, ok = pairs(T)
         if not ok.any():
             break
-        idx = np.flatnonzero(ok)
-        moved.points = o3d.utility.Vector3dVector(P)
-        step = np.asarray(estimation.compute_transformation(
-            moved, tgt, o3d.utility.Vector2iVector(np.stack([idx, j[idx]], axis=1).astype(np.int32))))
+        p, q, n = P[ok], Q[j[ok]], QN[j[ok]]
+        r = np.einsum("ij,ij->i", p - q, n)
+        w = np.ones_like(r) if tukey is None else np.square(1.0 - np.square(np.minimum(np.abs(r) / tukey, 1.0)))
+        J = np.hstack([np.cross(p, n), n])
+        A = (J * w[:, None]).T @ J
+        try:
+            x = np.linalg.solve(A, -(J * w[:, None]).T @ r)
+        except np.linalg.LinAlgError:
+            break
+        step = _small_motion(x)
         T = step @ T
         # Converged once a step moves nothing by more than a micrometre (or a microradian).
-        angle = math.acos(min(1.0, max(-1.0, (np.trace(step[:3, :3]) - 1.0) / 2.0)))
-        if np.linalg.norm(step[:3, 3]) < 1e-6 and angle < 1e-6:
+        if np.linalg.norm(x[3:]) < 1e-6 and np.linalg.norm(x[:3]) < 1e-6:
             break
     _, d, _, ok = pairs(T)
     if not ok.any():
         return T, 0.0, 0.0
     return T, float(ok.mean()), float(np.sqrt(np.mean(d[ok] ** 2)))
+
+
+def _small_motion(x: np.ndarray) -> np.ndarray:
+    """The rigid transform of a Gauss-Newton step ``x = (rx, ry, rz, tx, ty, tz)``: rotations
+    about the world axes (radians, applied x, then y, then z), then the translation (metres)."""
+    cx, cy, cz = np.cos(x[:3])
+    sx, sy, sz = np.sin(x[:3])
+    T = np.eye(4)
+    T[:3, :3] = (np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
+                 @ np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+                 @ np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]]))
+    T[:3, 3] = x[3:]
+    return T
 
 
 def transform_error(T_estimate: Any, T_true: Any, points: Any = None) -> tuple[float, float]:
