@@ -146,7 +146,8 @@ def main(argv=None) -> int:
             continue
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)
-            im = chairprep.imagine(mesh, **physics)
+            # Every drop on every pose: the grid re-judges them all (pruning would hide drops).
+            im = chairprep.imagine(mesh, prune=False, **physics)
         runs.append((name, label, check, im))
         print(f"imagined {name:28s} {label:9s} {im.timings['total']:6.1f} s  N_s {list(im.correct_sittings)}", flush=True)
     print(f"{len(runs)} objects in {time.perf_counter() - t0:.0f} s")

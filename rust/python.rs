@@ -19,7 +19,7 @@ use crate::shape::{self, DecompositionParams, MassProps, RigidObject, TriMeshDat
 use crate::sitting::{FixedObject, SittingDropParams};
 use crate::stable::{self, StablePoseParams};
 use std::collections::HashMap;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::Ordering;
 
 fn to_py_err(py: Python<'_>, e: EngineError) -> PyErr {
     let class = match e {
@@ -468,6 +468,12 @@ impl SittingRun {
         self.result.agent_height
     }
 
+    /// Per stable pose: whether its odd drop positions were skipped (no first-pass drop sat).
+    #[getter]
+    fn pruned(&self) -> Vec<bool> {
+        self.result.pruned.clone()
+    }
+
     /// The same drops judged with other SAM thresholds and N_min.
     #[pyo3(signature = (*, n_min, sam = None))]
     fn rejudge(&self, n_min: usize, sam: Option<HashMap<String, f64>>) -> PyResult<SittingRun> {
@@ -483,6 +489,10 @@ impl SittingRun {
             n_min,
             self.result.agent_scale,
         );
+        let result = classify::SittingImagination {
+            pruned: self.result.pruned.clone(),
+            ..result
+        };
         Ok(SittingRun {
             result,
             stable_poses: self.stable_poses.clone(),
@@ -649,7 +659,7 @@ impl SittingRun {
 #[pyo3(signature = (pieces, mass, center_of_mass, inertia, rotations, positions, *, mesh = None, n_yaw = 8,
     n_positions = 6, position_step = 0.05, drop_height = 0.15, n_min = 2, agent_scale = None, dt = 1.0 / 60.0,
     substeps = 4, max_time = 2.5, settle_speed = 0.05, settle_displacement = 0.003, settle_window = 0.25,
-    contact_distance = 0.02, sam = None, threads = 0, progress = None))]
+    contact_distance = 0.02, sam = None, threads = 0, prune = true, progress = None))]
 #[allow(clippy::too_many_arguments)]
 fn imagine_sitting<'py>(
     py: Python<'py>,
@@ -675,6 +685,7 @@ fn imagine_sitting<'py>(
     contact_distance: f64,
     sam: Option<HashMap<String, f64>>,
     threads: usize,
+    prune: bool,
     progress: Option<Bound<'py, PyAny>>,
 ) -> PyResult<SittingRun> {
     let pieces = pieces
@@ -713,10 +724,10 @@ fn imagine_sitting<'py>(
         sam: sam_params(sam)?,
         agent_scale,
         threads,
+        prune,
     };
-    let total = stable_poses.len() * n_yaw * n_positions;
     let progress = progress.map(|p| p.unbind());
-    let done = AtomicUsize::new(0);
+    let counts = classify::Progress::default();
     let result = py
         .detach(|| {
             let object = match &mesh {
@@ -732,15 +743,18 @@ fn imagine_sitting<'py>(
             // 0.1 s (re-attaching only for the call; a failing callback is ignored).
             std::thread::scope(|scope| {
                 let job = scope.spawn(|| {
-                    classify::imagine_sitting_with_progress(&object, &stable_poses, &params, &done)
+                    classify::imagine_sitting_with_progress(&object, &stable_poses, &params, &counts)
                 });
-                let mut reported = usize::MAX;
+                let mut reported = (usize::MAX, usize::MAX);
                 loop {
                     let finished = job.is_finished();
-                    let n = done.load(Ordering::Relaxed);
-                    if n != reported {
+                    let n = (
+                        counts.done.load(Ordering::Relaxed),
+                        counts.total.load(Ordering::Relaxed),
+                    );
+                    if n != reported && n.1 > 0 {
                         Python::attach(|py| {
-                            let _ = callback.call1(py, (n, total));
+                            let _ = callback.call1(py, n);
                         });
                         reported = n;
                     }

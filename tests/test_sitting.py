@@ -74,13 +74,14 @@ def test_report_is_json_with_the_documented_keys(imagined):
     for s in d["sitting_poses"]:
         assert {"position", "yaw", "correct_sittings", "mean_score"} <= set(s)
     assert {"stable", "sitting", "scoring", "total"} <= set(d["timings"])
-    assert d["n_drops"] == len(im.stable_poses) * 8 * 6
+    assert [p["pruned"] for p in d["stable_poses"]] == im.pruned.tolist()
+    assert d["n_drops"] == sum(8 * (3 if pruned else 6) for pruned in im.pruned)
 
 
 def test_trials_hold_every_drop_with_its_scores(imagined):
     _, im = imagined("four_leg_chair")
     t = im.trials
-    n = len(im.stable_poses) * 8 * 6
+    n = sum(8 * (3 if pruned else 6) for pruned in im.pruned)
     for key in ("J", "L", "C", "S", "H_t", "H_p", "SS", "correct", "settled", "fell", "steps"):
         assert t[key].shape == (n,), key
     assert t["joint_angles"].shape == (n, 17) and t["link_segments"].shape == (n, 9, 7)
@@ -91,6 +92,25 @@ def test_trials_hold_every_drop_with_its_scores(imagined):
         for k in range(8):
             sel = (t["stable_pose"] == s) & (t["orientation"] == k)
             assert im.correct_per_orientation[s, k] == t["correct"][sel].sum()
+
+
+def test_pruned_poses_are_those_where_no_drop_at_the_authors_positions_sat(imagined):
+    g, im = imagined("four_leg_chair")
+    full = chairprep.imagine(g.mesh, prune=False)
+    assert not full.pruned.any() and im.pruned.any() and not im.pruned[im.functional_index]
+    assert (full.is_chair, full.functional_index) == (im.is_chair, im.functional_index)
+    np.testing.assert_array_equal(full.correct_per_orientation[im.functional_index],
+                                  im.correct_per_orientation[im.functional_index])
+    assert [s.to_dict() for s in full.sitting_poses] == [s.to_dict() for s in im.sitting_poses]
+    t, f = im.trials, full.trials
+    for s in range(len(im.stable_poses)):
+        even = (f["stable_pose"] == s) & (f["position_index"] % 2 == 0)
+        assert im.pruned[s] == (not f["correct"][even].any()), s
+        ran = t["position_index"][t["stable_pose"] == s]
+        assert set(ran) == ({0, 2, 4} if im.pruned[s] else set(range(6))), s
+    # The drops that ran are the full run's, to the bit.
+    keep = ~im.pruned[f["stable_pose"]] | (f["position_index"] % 2 == 0)
+    np.testing.assert_array_equal(f["joint_angles"][keep], t["joint_angles"])
 
 
 def test_rejudge_changes_verdicts_not_scores(imagined):
@@ -121,9 +141,13 @@ def test_same_seed_same_report_and_thread_count_does_not_matter():
 def test_progress_is_reported_up_to_the_total():
     seen = []
     im = chairprep.imagine(example("storage_box"), n_yaw=2, n_positions=2, progress=lambda d, t: seen.append((d, t)))
-    total = len(im.stable_poses) * 4
-    assert seen and seen[-1] == (total, total)
-    assert all(a[0] <= b[0] for a, b in zip(seen, seen[1:]))
+    # Nothing sits on a box: the first pass (position 0) prunes every pose, and the total drops
+    # from every drop to the first pass's.
+    assert im.pruned.all()
+    ran = len(im.trials["J"])
+    assert ran == len(im.stable_poses) * 2
+    assert seen and seen[-1] == (ran, ran) and seen[0][1] in (ran, 2 * ran)
+    assert all(a[0] <= b[0] and a[1] >= b[1] for a, b in zip(seen, seen[1:]))
 
 
 def test_precomputed_stable_poses_are_used():
@@ -144,6 +168,7 @@ def test_precomputed_stable_poses_are_used():
         dict(sam={"j_max": float("nan")}),
         dict(sam=[1, 2]),
         dict(collider="voxels"),
+        dict(prune="yes"),
         dict(progress=5),
         dict(stable_poses="all of them"),
         dict(agent_scale=5.0),

@@ -74,7 +74,7 @@ def _cmd_imagine(args) -> int:
     with _progress_bar(args.quiet, "drop", "sitting drops") as progress:
         im = imagine(mesh, seed=args.seed, n_yaw=args.n_yaw, n_positions=args.n_positions,
                      collider=args.collider, collider_faces=args.collider_faces, threads=args.threads,
-                     progress=progress)
+                     prune=not args.no_prune, progress=progress)
     t = im.timings
     print(f"{mesh.name}: {'a chair' if im.is_chair else 'not a chair'} "
           f"({len(im.stable_poses)} stable poses, {len(im.trials['J'])} sitting drops, agent {im.agent_height:.2f} m; "
@@ -407,6 +407,9 @@ def build_parser() -> argparse.ArgumentParser:
     im.add_argument("--seed", type=int, default=0, help="stable-pose seed (default 0)")
     im.add_argument("--n-yaw", type=int, default=8, help="object yaw orientations per stable pose (default 8)")
     im.add_argument("--n-positions", type=int, default=6, help="agent drop positions per orientation (default 6)")
+    im.add_argument("--no-prune", action="store_true",
+                    help="drop at every position on every stable pose (default: the odd positions only on "
+                         "poses where a drop at the even ones sat)")
     im.add_argument("--collider", default="pieces", choices=["pieces", "mesh"],
                     help="the object as the agent meets it: convex pieces (default) or triangle mesh")
     im.add_argument("--collider-faces", type=int, default=None, metavar="N",

@@ -109,10 +109,13 @@ class Imagination:
         N_s per stable pose.
     correct_per_orientation : (n_poses, n_yaw) int64
         N per stable pose and object yaw ``2πk / n_yaw``.
+    pruned : (n_poses,) bool
+        Stable poses whose odd drop positions were not run: none of their first-pass drops sat
+        (``imagine(prune=True)``); their counts are of the first pass.
     sitting_poses : tuple of SittingPose
         For each orientation of the functional pose with N > 0, ranked by N, then mean SS.
     trials : dict of numpy arrays
-        Every drop, one row each: ``stable_pose``, ``orientation``, ``position_index``, ``yaw``,
+        Every drop that ran, one row each: ``stable_pose``, ``orientation``, ``position_index``, ``yaw``,
         ``offset`` (m), the SAM scores ``J``, ``L``, ``C``, ``P_upper``, ``P_pelvis``, ``P_lthigh``,
         ``P_rthigh``, ``S``, ``H_t``, ``H_p`` (m), ``SS``, flags ``settled``, ``fell``, ``failed``,
         ``correct``, ``reasons`` (list of failed criteria), ``steps``, ``joint_angles`` (n, 17; order
@@ -136,6 +139,7 @@ class Imagination:
     stable_poses: StablePoseResult
     correct_sittings: np.ndarray
     correct_per_orientation: np.ndarray
+    pruned: np.ndarray
     sitting_poses: tuple[SittingPose, ...]
     trials: dict = field(repr=False)
     agent_height: float
@@ -150,6 +154,7 @@ class Imagination:
 
         ``sam`` overrides thresholds by name on top of :data:`DEFAULT_SAM` (not on top of this
         run's); the scores J, L, C, S, H_t, H_p and SS are unchanged, only the verdicts change.
+        Only the drops that ran are judged: for threshold studies, imagine with ``prune=False``.
         """
         sam_checked = _check_sam(sam)
         n_min = DEFAULT_N_MIN if n_min is None else _positive("n_min", n_min, 0, 1000, integer=True)
@@ -177,8 +182,10 @@ class Imagination:
                     "probability": p.probability,
                     "correct_sittings": int(n),
                     "correct_per_orientation": [int(k) for k in per],
+                    "pruned": bool(pr),
                 }
-                for p, n, per in zip(self.stable_poses, self.correct_sittings, self.correct_per_orientation)
+                for p, n, per, pr in zip(self.stable_poses, self.correct_sittings, self.correct_per_orientation,
+                                         self.pruned)
             ],
             "sitting_poses": [s.to_dict() for s in self.sitting_poses],
             "agent": {"height": self.agent_height, "scale": self.agent_scale},
@@ -221,6 +228,7 @@ def imagine(
     decomposition: DecompositionMethod = "auto",
     density: float = 600.0,
     threads: int = 0,
+    prune: bool = True,
     progress: Callable[[int, int], None] | None = None,
     merge_rolling: bool = True,
     observed_rotation: Any = None,
@@ -271,9 +279,17 @@ def imagine(
         As for :func:`~chairprep.imagine_stable_poses`.
     threads : int
         Worker threads, 0 for all cores.
+    prune : bool
+        Drop in two passes (default): first at the even position indices (the authors' three
+        positions, 0.1 of the smallest extent apart) on every stable pose, then at the others
+        only on the poses where one of those drops sat correctly. Measured on 35 objects (the
+        reference chairs, two of every generated kind): the same functional pose, counts and
+        verdict as every drop on every pose, in 0.57 of the simulation. False runs them all
+        (for threshold studies with :meth:`Imagination.rejudge`).
     progress : callable, optional
         Called as ``progress(done, total)`` with the number of finished sitting drops, from the
-        calling thread, about ten times a second.
+        calling thread, about ten times a second; ``total`` shrinks once the first pass has
+        pruned stable poses.
     merge_rolling : bool
         Imagine sitting once per rolling family of stable poses
         (:func:`~chairprep.imagination.merge_rolling`: the facets of a lying bucket are one pose),
@@ -312,6 +328,9 @@ def imagine(
         substeps=_positive("substeps", substeps, 1, 64, integer=True),
         threads=_positive("threads", threads, 0, 1024, integer=True),
     )
+    if not isinstance(prune, (bool, np.bool_)):
+        raise InputError(f"prune must be True or False, got {prune!r}")
+    params["prune"] = bool(prune)
     params["collider_faces"] = collider_faces
     sam_used = {**DEFAULT_SAM, **(sam or {})}
 
@@ -350,7 +369,7 @@ def imagine(
         n_yaw=params["n_yaw"], n_positions=params["n_positions"], position_step=params["position_step"],
         drop_height=params["drop_height"], n_min=n_min, agent_scale=params["agent_scale"],
         max_time=params["max_time"], substeps=params["substeps"], sam=sam, threads=params["threads"],
-        progress=progress,
+        prune=params["prune"], progress=progress,
     )
     t_sitting = time.perf_counter() - t0
 
@@ -413,6 +432,7 @@ def _assemble(run, mesh: Mesh, stable_poses: StablePoseResult, params: dict, sam
         stable_poses=stable_poses,
         correct_sittings=summary["n_total"],
         correct_per_orientation=summary["n_correct"],
+        pruned=np.array(run.pruned, dtype=bool),
         sitting_poses=tuple(sitting_poses),
         trials=trials,
         agent_height=float(run.agent_height),

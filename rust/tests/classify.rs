@@ -64,6 +64,39 @@ fn a_chair_is_a_chair_and_sits_upright() {
     }
     assert!(r.is_chair, "a chair was not recognised");
     let f = r.functional.unwrap();
+
+    // Every drop on every pose gives the same verdict, functional pose and counts there; the
+    // default run skipped the odd positions exactly on the poses where no even-position drop sat.
+    let full = imagine_sitting(
+        &object,
+        &poses,
+        &SittingImaginationParams {
+            prune: false,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!((full.is_chair, full.functional), (r.is_chair, r.functional));
+    assert_eq!(full.poses[f], r.poses[f]);
+    assert!(!r.pruned[f] && full.pruned.iter().all(|p| !p));
+    assert!(r.pruned.iter().any(|&p| p), "no pose was pruned: {:?}", r.pruned);
+    for (s, &pruned) in r.pruned.iter().enumerate() {
+        let sat_first = full
+            .trials
+            .iter()
+            .any(|t| t.stable_pose == s && t.position % 2 == 0 && t.sam.correct);
+        assert_eq!(pruned, !sat_first, "pose {s}");
+        let ran = r.trials.iter().filter(|t| t.stable_pose == s).count();
+        assert_eq!(ran, if pruned { 8 * 3 } else { 8 * 6 }, "pose {s}");
+    }
+    // The drops that ran are the same drops, in the same order.
+    let kept: Vec<_> = full
+        .trials
+        .iter()
+        .filter(|t| !r.pruned[t.stable_pose] || t.position % 2 == 0)
+        .collect();
+    assert_eq!(kept.len(), r.trials.len());
+    assert!(kept.iter().zip(&r.trials).all(|(a, b)| *a == b));
     // Upright: the object's own z axis points up in the functional pose.
     assert!(
         poses[f].rotation.row(2).z > 0.99,
