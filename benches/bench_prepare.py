@@ -51,14 +51,13 @@ def write_calibration_set(src, dst: Path):
     Returns ``(dataset or None, failures)``: the dataset loaded back (None if no chair could be
     fitted) and a list of ``(name, message)`` for the chairs whose handles could not be fitted.
     """
-    import json
+    from types import SimpleNamespace
 
     from chairprep import datasets
     from chairprep.errors import InputError
     from chairprep.objects import fit_handles
 
-    entries, failures = [], []
-    (dst / "meshes").mkdir(parents=True, exist_ok=True)
+    objects, failures = [], []
     for obj in datasets.load(src):
         try:
             mesh, handles = fit_handles(obj.load_mesh(), obj.upright_rotation)
@@ -66,23 +65,18 @@ def write_calibration_set(src, dst: Path):
             failures.append((obj.name, f"handles could not be fitted: {exc}"))
             continue
         fit = mesh.metadata["fit_handles"]
-        rel = f"meshes/{obj.name}.obj"
-        datasets._write_obj(dst / rel, mesh)
-        entries.append({
-            "name": obj.name, "mesh": rel, "label": "chair", "kind": "calibration",
-            "upright": {"rotation": np.eye(3).tolist(), "height": 0.0},
-            "handles": datasets._handle_entries(handles),
-            "metadata": {"source": str(obj.mesh_path), "scale": fit["scale"], "seat_height": fit["seat_height"],
-                         "height": fit["height"], "mount_gaps": fit["mount_gaps"],
-                         "T_chair_from_file": np.asarray(fit["T_chair_from_file"]).tolist()},
-        })
-    if not entries:
+        # fit_handles returns the chair in its upright chair frame: the upright rotation is I.
+        objects.append(SimpleNamespace(
+            name=obj.name, mesh=mesh, label="chair", kind="calibration", upright_rotation=np.eye(3),
+            handles=handles,
+            metadata={"source": str(obj.mesh_path), "scale": fit["scale"], "seat_height": fit["seat_height"],
+                      "height": fit["height"], "mount_gaps": fit["mount_gaps"],
+                      "T_chair_from_file": np.asarray(fit["T_chair_from_file"]).tolist()}))
+    if not objects:
         return None, failures
-    manifest = {"format": datasets.FORMAT, "version": datasets.VERSION, "name": "calibration_child_size",
-                "description": f"{src}: scaled to child size, handles fitted by chairprep.objects.fit_handles",
-                "objects": entries}
-    (dst / "manifest.json").write_text(json.dumps(manifest, indent=1) + "\n", encoding="utf-8")
-    return datasets.load(dst), failures
+    return datasets.write(dst, objects, name="calibration_child_size", overwrite=True,
+                          description=f"{src}: scaled to child size, handles fitted by chairprep.objects.fit_handles"
+                          ), failures
 
 
 def main(argv=None) -> int:

@@ -4,7 +4,9 @@ What is compared
 ----------------
 ``chairprep.imagine(mesh)`` with the package defaults runs stable-pose imagination, then one
 sitting drop of the articulated agent per (stable pose, yaw orientation, drop position): 8 yaws
-x 6 positions per stable pose, all in the Rust engine on every core. Its ``timings`` give the
+x 6 positions per stable pose (the in-between three only on poses where one of the authors' three
+sat: ``prune=True``), all in the Rust engine on every core; once more with ``prune=False`` for the
+gain of pruning. Its ``timings`` give the
 wall-clock seconds of the decomposition (a cache hit here or not), the stable poses, the sitting
 drops and the scoring.
 
@@ -277,6 +279,8 @@ def bench_object(name: str, max_drops: int, seed: int, judge: bool) -> dict | No
         return None
     print(f"[{name}] chairprep.imagine ...", flush=True)
     im = chairprep.imagine(mesh)
+    # The same imagination without pruning, for the gain of the two passes (same verdict).
+    every = chairprep.imagine(mesh, prune=False)
     trials = im.trials
     n_drops = int(len(trials["offset"]))
     pieces = convex_pieces(mesh.vertices, mesh.faces, mesh.digest).pieces
@@ -319,6 +323,9 @@ def bench_object(name: str, max_drops: int, seed: int, judge: bool) -> dict | No
         "agent_height": im.agent_height,
         "is_chair": im.is_chair,
         "timings": dict(im.timings),
+        "every_drop": {"drops": int(len(every.trials["offset"])), "sitting_s": every.timings["sitting"],
+                       "total_s": every.timings["total"],
+                       "same_verdict": (every.is_chair, every.functional_index) == (im.is_chair, im.functional_index)},
         "chairprep_drop_ms": 1e3 * im.timings["sitting"] * cores / n_drops,
         "cores": cores,
         "pb_timed_drops": k,
@@ -381,6 +388,9 @@ def table(r: dict) -> str:
         f"| chairprep sitting s | {t['sitting']:.3f} |",
         f"| chairprep scoring s | {t['scoring']:.3f} |",
         f"| chairprep total s | {t['total']:.3f} |",
+        f"| chairprep without pruning (prune=False): drops, sitting s, total s, same verdict | "
+        f"{r['every_drop']['drops']}, {r['every_drop']['sitting_s']:.3f}, {r['every_drop']['total_s']:.3f}, "
+        f"{r['every_drop']['same_verdict']} |",
         f"| PyBullet drops timed | {k} of {n} |",
         f"| PyBullet per-drop ms (1 process) | {r['pb_drop_ms']:.1f} |",
         f"| PyBullet timed s, 1 process | {r['pb_1proc_s']:.2f} |",

@@ -127,6 +127,41 @@ def test_handles_are_written_and_read(tmp_path, monkeypatch):
     np.testing.assert_allclose(h.pose, pose, atol=1e-15)
 
 
+def test_write_objects_of_ones_own(tmp_path):
+    # A box lying on its side in its file (upright: turned back by 90 degrees about x, origin at
+    # its centre) and a generated chair with its handles and some metadata.
+    box = trimesh.creation.box((0.3, 0.2, 0.1))
+    R_box = Rotation.from_euler("x", 90, degrees=True).as_matrix()
+    chair = gen.generate("four_leg_chair", 1)
+    before = box.vertices.copy()
+    ds = datasets.write(tmp_path / "mine", [
+        SimpleNamespace(name="lying_box", mesh=box, label="non_chair", upright_rotation=R_box),
+        SimpleNamespace(name="chair", mesh=chair.mesh, label="chair", upright_rotation=chair.upright_rotation,
+                        kind="four_leg_chair", handles=chair.handles, metadata={"note": "mine", "n": 3}),
+    ], description="my objects")
+    np.testing.assert_array_equal(box.vertices, before)
+    assert ds.names == ["lying_box", "chair"] and ds.name == "mine" and ds.description == "my objects"
+    b, c = ds["lying_box"], ds["chair"]
+    assert (b.label, b.kind, c.label, c.kind) == ("non_chair", None, "chair", "four_leg_chair")
+    np.testing.assert_allclose(b.upright_rotation, R_box, atol=1e-15)
+    # The lowest-vertex rule: the box's 0.2 m side stands vertical, its centre 0.1 m up.
+    assert b.upright_height == pytest.approx(0.1, abs=1e-12)
+    np.testing.assert_array_equal(b.load_mesh().vertices, box.vertices)
+    assert len(c.handles) == 4 and c.metadata == {"note": "mine", "n": 3}
+    np.testing.assert_allclose(c.handles[0].pose, chair.handles[0].pose, atol=1e-15)
+
+    good = SimpleNamespace(name="a", mesh=box, label="chair", upright_rotation=np.eye(3))
+    for objects, match in [
+        ([good, good], "duplicate object names a"),
+        ([SimpleNamespace(**{**vars(good), "label": "stool"})], "label must be one of"),
+        ([SimpleNamespace(**{**vars(good), "mesh": (box.vertices, box.faces)})], "mesh must be a trimesh"),
+        ([SimpleNamespace(**{**vars(good), "name": ""})], "non-empty str name"),
+        ([SimpleNamespace(**{**vars(good), "upright_rotation": np.diag([1.0, 1.0, -1.0])})], "upright_rotation"),
+    ]:
+        with pytest.raises(InputError, match=match):
+            datasets.write(tmp_path / "bad", objects, overwrite=True)
+
+
 def test_missing_height_comes_from_the_lowest_vertex_rule(tmp_path):
     _write_box(tmp_path / "m.obj", lo=(-0.1, -0.2, -0.3), hi=(0.1, 0.2, 0.3))
     R = rzyx(0.0, np.pi / 2, 0.0)  # maps the file's x axis to -z: the box rests on its x = 0.1 face

@@ -401,26 +401,13 @@ def _place(rays: _Rays, cols: _Columns, seat: np.ndarray, top: np.ndarray, hull_
 
 
 def _as_mesh(mesh: Any) -> trimesh.Trimesh:
-    if isinstance(mesh, trimesh.Scene):
-        mesh = mesh.to_geometry() if hasattr(mesh, "to_geometry") else mesh.dump(concatenate=True)
-    if isinstance(mesh, tuple) and len(mesh) == 2:
-        try:
-            mesh = trimesh.Trimesh(np.asarray(mesh[0], dtype=np.float64), np.asarray(mesh[1], dtype=np.int64),
-                                   process=False)
-        except Exception as exc:
-            raise InputError(f"mesh (vertices, faces) could not be read: {exc}") from exc
-    if not isinstance(mesh, trimesh.Trimesh):
-        raise InputError(f"mesh must be a trimesh.Trimesh or (vertices, faces), got {type(mesh).__name__}")
-    v = np.asarray(mesh.vertices, dtype=np.float64)
-    f = np.asarray(mesh.faces, dtype=np.int64)
-    if len(f) == 0 or f.ndim != 2 or f.shape[1] != 3:
-        raise InputError("mesh has no triangles")
-    if f.min() < 0 or f.max() >= len(v):
-        raise InputError("mesh faces index missing vertices")
-    if not np.isfinite(v).all():
-        raise InputError("mesh has NaN or infinite vertices")
-    used = v[np.unique(f)]
-    if float(np.ptp(used, axis=0).max()) <= 0:
+    """The mesh as read by :func:`chairprep.load_mesh` (new arrays, shapes and indices checked),
+    finite and not degenerate, without its cleaning: handles are fitted to the faces given."""
+    from ..mesh import _check_finite, _read_source
+
+    v, f, _, _ = _read_source(mesh)
+    _check_finite(v, "")
+    if float(np.ptp(v[np.unique(f)], axis=0).max()) <= 0:
         raise InputError("mesh is degenerate (all vertices coincide)")
     return trimesh.Trimesh(v, f, process=False)
 
@@ -434,7 +421,7 @@ def fit_handles(mesh: Any, upright_rotation: Any, *, scale: float | None = None)
 
     Parameters
     ----------
-    mesh : trimesh.Trimesh or (vertices, faces)
+    mesh : trimesh.Trimesh, trimesh.Scene, path or (vertices, faces)
         The chair, in its file frame (any orientation); any polygon soup (open parts, many
         pieces). Not modified.
     upright_rotation : (3, 3) array_like
