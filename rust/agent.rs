@@ -219,6 +219,8 @@ pub fn scale_for_object(middle_extent: f64) -> f64 {
 
 impl AgentSpec {
     /// The URDF agent at unit scale.
+    // The URDF's numbers verbatim: its shoulder limit is 3.14, not π.
+    #[allow(clippy::approx_constant)]
     pub fn reference() -> AgentSpec {
         use LinkName::*;
         let u = urdf_to_world;

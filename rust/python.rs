@@ -164,6 +164,9 @@ fn mass_props(
     })
 }
 
+/// A mesh handed to Python: `(vertices (n, 3) float64, faces (m, 3) int64)`.
+type PyMesh<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<i64>>);
+
 /// Convex decomposition (parry V-HACD); returns a list of (vertices, faces) pieces.
 #[pyfunction]
 #[pyo3(signature = (vertices, faces, *, resolution = 64, concavity = 0.01, max_hulls = 64))]
@@ -174,7 +177,7 @@ fn decompose<'py>(
     resolution: u32,
     concavity: f64,
     max_hulls: u32,
-) -> PyResult<Vec<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<i64>>)>> {
+) -> PyResult<Vec<PyMesh<'py>>> {
     let mesh = mesh_data(&vertices, &faces)?;
     let params = DecompositionParams {
         resolution,

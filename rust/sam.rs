@@ -332,6 +332,8 @@ pub struct SamResult {
 impl SamResult {
     /// The correct-sitting rule on these scores for an agent `agent_height` metres tall: the
     /// names of the criteria that fail (empty for a correct sitting). See [`evaluate`].
+    // `!(x < max)` on purpose: a NaN score fails every criterion.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     pub fn failed_criteria(&self, agent_height: f64, params: &SamParams) -> Vec<&'static str> {
         let mut reasons = Vec::new();
         if self.failed {

@@ -133,6 +133,7 @@ impl MassProps {
             first += s * (v / 4.0);
             second += (outer(a, a) + outer(b, b) + outer(c, c) + outer(s, s)) * (v / 20.0);
         }
+        #[allow(clippy::neg_cmp_op_on_partial_ord)] // a NaN volume is refused too
         if !(volume > 0.0) {
             return Err(invalid_mesh(format!(
                 "signed volume is {volume:.3e} m³: the mesh is open or its triangles face inwards"

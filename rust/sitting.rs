@@ -374,7 +374,8 @@ fn simulate(
             let rb = &world.bodies[rag.body(*name)];
             let v = from_sim(rb.linvel());
             // Nothing in a drop of a few metres moves this fast: the state is blowing up, and
-            // rapier's solver panics on the NaNs a few steps later.
+            // rapier's solver panics on the NaNs a few steps later (a NaN speed stops it too).
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
             if !(v.length() < MAX_LINK_SPEED) {
                 return None;
             }

@@ -120,14 +120,8 @@ fn built_ragdoll_reads_back_its_configuration() {
     let q = Configuration::pre_sitting();
     let rag = Ragdoll::build(&mut world, &spec, &pelvis, &q);
     let got = rag.joint_angles(&world);
-    for i in 0..N_JOINTS {
-        assert!(
-            (got.angles[i] - q.angles[i]).abs() < 1e-4,
-            "{}: {} vs {}",
-            JOINT_NAMES[i],
-            got.angles[i],
-            q.angles[i]
-        );
+    for ((name, a), b) in JOINT_NAMES.iter().zip(got.angles).zip(q.angles) {
+        assert!((a - b).abs() < 1e-4, "{name}: {a} vs {b}");
     }
     let poses = rag.link_poses(&world);
     let fk = spec.forward_kinematics(&pelvis, &q);
