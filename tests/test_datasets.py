@@ -151,15 +151,33 @@ def test_write_objects_of_ones_own(tmp_path):
     np.testing.assert_allclose(c.handles[0].pose, chair.handles[0].pose, atol=1e-15)
 
     good = SimpleNamespace(name="a", mesh=box, label="chair", upright_rotation=np.eye(3))
-    for objects, match in [
+    nan_box = box.copy()
+    nan_box.vertices[0] = np.nan
+
+    def bad(**change):
+        return SimpleNamespace(**{**vars(good), **change})
+
+    for i, (objects, match) in enumerate([
         ([good, good], "duplicate object names a"),
-        ([SimpleNamespace(**{**vars(good), "label": "stool"})], "label must be one of"),
-        ([SimpleNamespace(**{**vars(good), "mesh": (box.vertices, box.faces)})], "mesh must be a trimesh"),
-        ([SimpleNamespace(**{**vars(good), "name": ""})], "non-empty str name"),
-        ([SimpleNamespace(**{**vars(good), "upright_rotation": np.diag([1.0, 1.0, -1.0])})], "upright_rotation"),
-    ]:
+        ([bad(label="stool")], "label must be one of"),
+        ([bad(mesh=(box.vertices, box.faces))], "mesh must be a trimesh"),
+        ([bad(mesh=trimesh.Trimesh())], "mesh must be a trimesh.Trimesh with faces"),
+        ([good, bad(name="b", mesh=nan_box)], "NaN"),
+        ([bad(name="")], "file name"),
+        ([bad(name=" a")], "file name"),
+        ([bad(name="../../outside")], "file name"),
+        ([bad(name="..")], "file name"),
+        ([bad(kind=3)], "kind"),
+        ([bad(metadata=[1, 2])], "metadata must be a mapping"),
+        ([good, bad(name="b", metadata={"x": float("nan")})], "JSON"),
+        ([bad(handles=[SimpleNamespace(pose=np.eye(3), size=(0.1, 0.02, 0.03))])], "handles"),
+        ([good, bad(name="b", upright_rotation=np.diag([1.0, 1.0, -1.0]))], "upright_rotation"),
+    ]):
+        # Refused before anything is written, even after a good object.
         with pytest.raises(InputError, match=match):
-            datasets.write(tmp_path / "bad", objects, overwrite=True)
+            datasets.write(tmp_path / f"bad{i}", objects)
+        assert not (tmp_path / f"bad{i}").exists(), match
+    assert not (tmp_path.parent / "outside.obj").exists()
 
 
 def test_missing_height_comes_from_the_lowest_vertex_rule(tmp_path):

@@ -117,6 +117,8 @@ def test_rejudge_changes_verdicts_not_scores(imagined):
     _, im = imagined("four_leg_chair")
     same = im.rejudge()
     np.testing.assert_array_equal(same.correct_sittings, im.correct_sittings)
+    np.testing.assert_array_equal(same.pruned, im.pruned)
+    assert im.pruned.any()  # the drops a pruned run skipped stay skipped
     strict = im.rejudge(sam={"j_max": 0.0})
     assert strict.correct_sittings.sum() == 0 and not strict.is_chair and strict.functional_pose is None
     np.testing.assert_array_equal(strict.trials["J"], im.trials["J"])

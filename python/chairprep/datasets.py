@@ -718,16 +718,26 @@ def write(path, objects, *, name: str | None = None, description: str = "", over
     root = _writable_folder(path, overwrite)
     objects = list(objects)
     names = [getattr(o, "name", None) for o in objects]
-    if not all(isinstance(n, str) and n for n in names):
-        raise InputError("every object needs a non-empty str name")
+    for n in names:
+        # The name is a file name in meshes/: nothing that leaves the folder or that load refuses.
+        if not isinstance(n, str) or not n.strip() or n != n.strip() or any(c in n for c in '/\\') or n in (".", ".."):
+            raise InputError(f"every object needs a name usable as a file name (no /, \\, surrounding spaces, "
+                             f"'.' or '..'), got {n!r}")
     repeated = sorted({n for n in names if names.count(n) > 1})
     if repeated:
         raise InputError(f"duplicate object names {', '.join(repeated)}")
     for o in objects:
         if getattr(o, "label", None) not in LABELS:
             raise InputError(f"object {o.name!r}: label must be one of {LABELS}, got {getattr(o, 'label', None)!r}")
-        if not isinstance(getattr(o, "mesh", None), trimesh.Trimesh):
-            raise InputError(f"object {o.name!r}: mesh must be a trimesh.Trimesh")
+        mesh = getattr(o, "mesh", None)
+        if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+            raise InputError(f"object {o.name!r}: mesh must be a trimesh.Trimesh with faces")
+        kind = getattr(o, "kind", None)
+        if kind is not None and not (isinstance(kind, str) and kind.strip()):
+            raise InputError(f"object {o.name!r}: kind must be a non-empty str or None, got {kind!r}")
+        metadata = getattr(o, "metadata", None)
+        if metadata is not None and not isinstance(metadata, Mapping):
+            raise InputError(f"object {o.name!r}: metadata must be a mapping, got {type(metadata).__name__}")
     return _write(root, objects, name if name is not None else root.resolve().name, str(description))
 
 
@@ -744,25 +754,33 @@ def _writable_folder(path, overwrite: bool) -> Path:
 
 
 def _write(root: Path, objects: list, name: str, description: str) -> Dataset:
-    """Meshes and manifest of ``objects`` (validated) into ``root``; the dataset loaded back."""
-    meshes = root / "meshes"
-    meshes.mkdir(parents=True, exist_ok=True)
+    """Meshes and manifest of ``objects`` into ``root``; the dataset loaded back. Every entry is
+    made (and so checked) before anything is written: a bad object leaves no folder behind."""
     entries = []
     for obj in objects:
         R = as_rotation(obj.upright_rotation, f"object {obj.name!r}: upright_rotation")
-        rel = f"meshes/{obj.name}.obj"
-        _write_obj(root / rel, obj.mesh)
         height = _lowest_vertex_height(obj.mesh, R, obj.name)
-        entry = {"name": obj.name, "mesh": rel, "label": obj.label,
+        entry = {"name": obj.name, "mesh": f"meshes/{obj.name}.obj", "label": obj.label,
                  "upright": {"rotation": R.tolist(), "height": 0.0 if abs(height) < 1e-12 else height},
                  "kind": getattr(obj, "kind", None)}
         handles = list(getattr(obj, "handles", None) or ())
         if handles:
-            entry["handles"] = _handle_entries(handles)
+            try:
+                entry["handles"] = _handle_entries(handles)
+            except (AttributeError, TypeError, ValueError, IndexError) as exc:
+                raise InputError(f"object {obj.name!r}: handles need a (4, 4) pose and a (3,) size: {exc}") from None
         metadata = getattr(obj, "metadata", None)
         if metadata:
             entry["metadata"] = dict(metadata)
         entries.append(_jsonable(entry))
     manifest = {"format": FORMAT, "version": VERSION, "name": name, "description": description, "objects": entries}
-    (root / MANIFEST).write_text(_dumps(manifest) + "\n", encoding="utf-8")
+    try:
+        text = _dumps(manifest) + "\n"
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"the manifest cannot be JSON (metadata must hold numbers, strings, lists and "
+                         f"mappings, no NaN): {exc}") from None
+    (root / "meshes").mkdir(parents=True, exist_ok=True)
+    for obj, entry in zip(objects, entries):
+        _write_obj(root / entry["mesh"], obj.mesh)
+    (root / MANIFEST).write_text(text, encoding="utf-8")
     return load(root)

@@ -110,8 +110,9 @@ class Imagination:
     correct_per_orientation : (n_poses, n_yaw) int64
         N per stable pose and object yaw ``2πk / n_yaw``.
     pruned : (n_poses,) bool
-        Stable poses whose odd drop positions were not run: none of their first-pass drops sat
-        (``imagine(prune=True)``); their counts are of the first pass.
+        Stable poses whose odd drop positions were not run: none of their first-pass drops sat,
+        under the thresholds of the run that pruned (``imagine(prune=True)``; kept by
+        :meth:`rejudge`); their counts are of the first pass.
     sitting_poses : tuple of SittingPose
         For each orientation of the functional pose with N > 0, ranked by N, then mean SS.
     trials : dict of numpy arrays
