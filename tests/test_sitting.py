@@ -226,5 +226,10 @@ def test_cli_imagine_writes_json_and_figure(tmp_path, capsys):
     assert "a chair" in text and "functional pose" in text
     d = json.loads(out.read_text())
     assert d["is_chair"] and d["sitting_poses"]
+    # One line per pruned stable pose says so; --no-prune runs every drop.
+    assert text.count("(pruned") == sum(p["pruned"] for p in d["stable_poses"]) > 0
+    assert main(["imagine", "example:kiddie_chair", "--json", str(out), "--no-prune", "--quiet"]) == 0
+    assert "(pruned" not in capsys.readouterr().out
+    assert json.loads(out.read_text())["n_drops"] == len(d["stable_poses"]) * 8 * 6
     assert fig.stat().st_size > 10_000 and fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert main(["imagine", "example:nope"]) == 1

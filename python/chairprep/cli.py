@@ -82,6 +82,8 @@ def _cmd_imagine(args) -> int:
     print(f"{'#':>3} {'prob':>6} {'N_s':>4}  N per object yaw (0, 45, ... deg)")
     for i, (p, ns, per) in enumerate(zip(im.stable_poses, im.correct_sittings, im.correct_per_orientation)):
         mark = "  <- functional pose" if i == im.functional_index else ""
+        if im.pruned[i]:
+            mark = "  (pruned: no drop at the authors' 3 positions sat)"
         print(f"{i:>3} {p.probability:6.3f} {int(ns):4d}  {' '.join(str(int(k)) for k in per)}{mark}")
     if im.sitting_poses:
         print("sitting poses (world, object in the functional pose):")
