@@ -323,15 +323,15 @@ pub fn imagine_sitting_with_progress(
             .collect::<Result<Vec<_>>>()?;
         let mut pruned = vec![false; n_poses];
         if params.prune {
-            let sat: Vec<usize> = all
-                .iter()
-                .copied()
-                .filter(|&s| trials.iter().any(|t| t.stable_pose == s && t.sam.correct))
-                .collect();
-            for (s, p) in pruned.iter_mut().enumerate() {
-                *p = params.n_positions > 1 && !sat.contains(&s);
+            let mut sat = vec![false; n_poses];
+            for t in trials.iter().filter(|t| t.sam.correct) {
+                sat[t.stable_pose] = true;
             }
-            let second = jobs(false, &sat);
+            for (p, &sat) in pruned.iter_mut().zip(&sat) {
+                *p = params.n_positions > 1 && !sat;
+            }
+            let on: Vec<usize> = all.iter().copied().filter(|&s| sat[s]).collect();
+            let second = jobs(false, &on);
             progress.total.store(
                 trials.len() + second.len(),
                 Ordering::Relaxed,
@@ -355,9 +355,14 @@ pub fn imagine_sitting_with_progress(
             .map_err(|e| EngineError::Simulation(format!("cannot start worker threads: {e}")))?
             .install(run)?
     };
-    let mut result = summarise(trials, stable_poses, params.n_yaw, params.n_min, scale);
-    result.pruned = pruned;
-    Ok(result)
+    Ok(summarise(
+        trials,
+        stable_poses,
+        params.n_yaw,
+        params.n_min,
+        scale,
+        pruned,
+    ))
 }
 
 /// The yaw of orientation `k` of `n`, radians.
@@ -369,13 +374,15 @@ pub fn orientation_yaw(k: usize, n: usize) -> f64 {
 /// functional pose, the chair verdict and the sitting poses. Separate from the drops so that
 /// the verdict can be recomputed with other thresholds ([`crate::sam::SamResult::rejudge`])
 /// without simulating again (of a pruned run, only the drops that ran: imagine with
-/// `prune = false` to study thresholds). Marks no pose [`SittingImagination::pruned`].
+/// `prune = false` to study thresholds). `pruned` is the run's
+/// [`SittingImagination::pruned`], one flag per stable pose.
 pub fn summarise(
     trials: Vec<SittingTrial>,
     stable_poses: &[Pose],
     n_yaw: usize,
     n_min: usize,
     agent_scale: f64,
+    pruned: Vec<bool>,
 ) -> SittingImagination {
     let mut poses = Vec::with_capacity(stable_poses.len());
     for (s, g) in stable_poses.iter().enumerate() {
@@ -407,7 +414,7 @@ pub fn summarise(
         agent_scale,
         agent_height: REFERENCE_HEIGHT * agent_scale,
         trials,
-        pruned: vec![false; stable_poses.len()],
+        pruned,
     }
 }
 

@@ -491,11 +491,8 @@ impl SittingRun {
             self.n_yaw,
             n_min,
             self.result.agent_scale,
+            self.result.pruned.clone(),
         );
-        let result = classify::SittingImagination {
-            pruned: self.result.pruned.clone(),
-            ..result
-        };
         Ok(SittingRun {
             result,
             stable_poses: self.stable_poses.clone(),

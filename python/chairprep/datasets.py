@@ -675,9 +675,7 @@ def write_generated(path, kinds=None, per_kind=1, seed: int = 0, overwrite: bool
     else:
         objects = generate_set(kinds, per_kind=per_kind, seed=seed)
     names = [obj.name for obj in objects]
-    repeated = sorted({n for n in names if names.count(n) > 1})
-    if repeated:
-        raise InputError(f"kinds lists a kind more than once: duplicate object names {', '.join(repeated)}")
+    _check_unique(names, "kinds lists a kind more than once: ")
     entries = [SimpleNamespace(name=o.name, mesh=o.mesh, label=o.label, upright_rotation=o.upright_rotation,
                                kind=o.kind, handles=getattr(o, "handles", None) or (),
                                metadata={"params": o.params, "seat_height": o.seat_height, "front": o.front})
@@ -723,9 +721,7 @@ def write(path, objects, *, name: str | None = None, description: str = "", over
         if not isinstance(n, str) or not n.strip() or n != n.strip() or any(c in n for c in '/\\') or n in (".", ".."):
             raise InputError(f"every object needs a name usable as a file name (no /, \\, surrounding spaces, "
                              f"'.' or '..'), got {n!r}")
-    repeated = sorted({n for n in names if names.count(n) > 1})
-    if repeated:
-        raise InputError(f"duplicate object names {', '.join(repeated)}")
+    _check_unique(names)
     for o in objects:
         if getattr(o, "label", None) not in LABELS:
             raise InputError(f"object {o.name!r}: label must be one of {LABELS}, got {getattr(o, 'label', None)!r}")
@@ -739,6 +735,12 @@ def write(path, objects, *, name: str | None = None, description: str = "", over
         if metadata is not None and not isinstance(metadata, Mapping):
             raise InputError(f"object {o.name!r}: metadata must be a mapping, got {type(metadata).__name__}")
     return _write(root, objects, name if name is not None else root.resolve().name, str(description))
+
+
+def _check_unique(names: list[str], why: str = "") -> None:
+    repeated = sorted({n for n in names if names.count(n) > 1})
+    if repeated:
+        raise InputError(f"{why}duplicate object names {', '.join(repeated)}")
 
 
 def _writable_folder(path, overwrite: bool) -> Path:

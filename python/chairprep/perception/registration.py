@@ -454,9 +454,9 @@ def _icp(S: np.ndarray, SN: np.ndarray | None, Q: np.ndarray, QN: np.ndarray, T:
         r = np.einsum("ij,ij->i", p - q, n)
         w = np.ones_like(r) if tukey is None else np.square(1.0 - np.square(np.minimum(np.abs(r) / tukey, 1.0)))
         J = np.hstack([np.cross(p, n), n])
-        A = (J * w[:, None]).T @ J
+        Jw = (J * w[:, None]).T
         try:
-            x = np.linalg.solve(A, -(J * w[:, None]).T @ r)
+            x = np.linalg.solve(Jw @ J, -Jw @ r)
         except np.linalg.LinAlgError:
             break
         step = _small_motion(x)
