@@ -137,3 +137,30 @@ def test_backing_out_near_a_joint_limit_takes_a_shorter_straight_line():
     np.testing.assert_allclose(T_end[:3, 3], T[:3, 3] - 0.75 * M._PREGRASP * T[:3, 2], atol=2e-3)
     np.testing.assert_allclose(T_end[:3, :3], T[:3, :3], atol=1e-2)
     assert np.all(path.waypoints >= franka.JOINT_LOWER) and np.all(path.waypoints <= franka.JOINT_UPPER)
+
+
+def test_backing_out_goes_up_where_the_straight_line_out_stays_near_the_object():
+    # The same elbow near its limit allows 6 cm straight back, and a block 8 cm under the hand's
+    # end point keeps the hand within the scene's 2 cm margin there (as a chair's leg beside a
+    # handle does). The way out then goes on straight up (7.5 cm) from the end of the 6 cm line,
+    # the hand's orientation unchanged, and ends clear of the block.
+    panda = franka.Panda()
+    q = np.array([0.019, 0.804, 2.158, -2.911, 1.897, 2.551, -1.075])
+    T = panda.fk(q)
+    T6 = T @ M._translation([0, 0, -0.75 * M._PREGRASP])
+    block = trimesh.creation.box(extents=(0.04, 0.04, 0.02))
+    block.apply_translation(T6[:3, 3] - [0.0, 0.0, 0.08])
+    scene = franka.CollisionScene(panda, table_center=(5.0, 5.0), margin=0.02, obstacles=[block])
+    assert scene.is_valid(q, ignore_links_for_obstacles=M._FINGER_LINKS)
+    straight = franka.cartesian_path(panda, scene, q, T6, steps=15, ignore_links_for_obstacles=M._FINGER_LINKS)
+    assert not scene.is_valid(straight.waypoints[-1])
+    path = M._back_out(panda, scene, q, handle_id=0)
+    assert scene.is_valid(path.waypoints[-1])
+    T_end = panda.fk(path.waypoints[-1])
+    expected = T6[:3, 3] + [0.0, 0.0, M._SECOND_LEG / 2]
+    np.testing.assert_allclose(T_end[:3, 3], expected, atol=3e-3)
+    np.testing.assert_allclose(T_end[:3, :3], T[:3, :3], atol=1e-2)
+    # Every configuration on the way is valid but for the hand and fingers, which start at the bar.
+    for w in path.interpolate():
+        assert scene.is_valid(w, ignore_links_for_obstacles=M._FINGER_LINKS)
+

@@ -56,6 +56,7 @@ HANDLE_SIZE = (0.07, 0.02, 0.02)
 _TILTS = np.radians([0.0, 30.0, -30.0, 45.0, -45.0, 60.0, -60.0, 75.0, -75.0])
 _PREGRASP = 0.08  # m back along the approach before closing in
 _BACK_OUT_LIMIT = 3  # after letting go, back out at most this many pre-grasp distances
+_SECOND_LEG = 0.15  # m: longest second leg out (up or away) where the line back does not get clear
 _LIFT = 0.06  # m straight up after the grasp, before turning the object
 _PLACE_CLEARANCE = 0.02  # m above the target pose where the descent to contact starts
 _DESCENT = 0.06  # m the force-threshold descent may cover
@@ -417,11 +418,16 @@ def plan_regrasp(panda: franka.Panda, model: trimesh.Trimesh, T_now: np.ndarray,
         "no reachable handle where it lies, or no grasp puts it down there")
 
 
-def _back_out(panda: franka.Panda, around: franka.CollisionScene, q_release: np.ndarray, handle_id: int):
+def _back_out(panda: franka.Panda, around: franka.CollisionScene, q_release: np.ndarray, handle_id: int,
+              object_center=None):
     """The hand's way out after letting go at ``q_release``: straight back along the approach
     (the TCP's -z), one pre-grasp distance, longer (up to ``_BACK_OUT_LIMIT`` of them) while the
     hand is still within the margin of the object, shorter (3/4, 1/2) when the full line is not
-    possible. A JointPath ending clear of ``around``, or PlanningError."""
+    possible. Where no straight line out gets clear (an approach from under a seat ends beside a
+    leg, or the line runs into a joint limit), a second straight leg from the end of the first
+    pre-grasp distance: up, then horizontally away from ``object_center`` (world, metres), then
+    both, ``_SECOND_LEG`` metres or half of it. A JointPath ending clear of ``around``, or
+    PlanningError."""
     T_release = panda.fk(q_release)
 
     def line(k: float):
@@ -440,6 +446,7 @@ def _back_out(panda: franka.Panda, around: franka.CollisionScene, q_release: np.
             break
         except PlanningError:
             continue
+    first_out = out
     if out is None:
         raise PlanningError(f"the hand cannot back out from handle {handle_id}: the straight line out ends "
                             f"within {0.5 * _PREGRASP * 100:.0f} cm (a joint limit or the object)")
@@ -451,10 +458,42 @@ def _back_out(panda: franka.Panda, around: franka.CollisionScene, q_release: np.
                 out = line(k)
             except PlanningError:
                 break  # the longer line is blocked (the wrist folds into itself): no way out along it
-    if not around.is_valid(out.waypoints[-1]):
+    if around.is_valid(out.waypoints[-1]):
+        return out
+    leg = _second_leg(panda, around, first_out, object_center)
+    if leg is None:
         raise PlanningError(f"the hand does not get clear of the object backing out {_BACK_OUT_LIMIT * _PREGRASP:.2f} m "
-                            f"from handle {handle_id}")
-    return out
+                            f"from handle {handle_id}, nor going up or away from it after "
+                            f"{first * _PREGRASP * 100:.0f} cm")
+    return franka.JointPath(np.vstack([first_out.waypoints, leg.waypoints[1:]]),
+                            first_out.planning_time + leg.planning_time, "cartesian")
+
+
+def _second_leg(panda: franka.Panda, around: franka.CollisionScene, out: franka.JointPath, object_center):
+    """The first straight leg out of :func:`_back_out` that ends clear of ``around``, or None.
+    The fingers may still touch the bar at the start, so they are left out of the obstacle check
+    along the way (as on the line out); the end is checked with every link."""
+    q0 = out.waypoints[-1]
+    T0 = panda.fk(q0)
+    up = np.array([0.0, 0.0, 1.0])
+    directions = [up]
+    if object_center is not None:
+        away = T0[:3, 3] - np.asarray(object_center, dtype=np.float64)
+        away[2] = 0.0
+        if np.linalg.norm(away) > 1e-6:
+            away /= np.linalg.norm(away)
+            directions += [away, (away + up) / np.linalg.norm(away + up)]
+    for d in directions:
+        for length in (_SECOND_LEG / 2, _SECOND_LEG):
+            try:
+                leg = franka.cartesian_path(panda, around, q0, _translation(d * length) @ T0,
+                                            steps=max(10, round(100 * length)),
+                                            ignore_links_for_obstacles=_FINGER_LINKS)
+            except PlanningError:
+                continue
+            if around.is_valid(leg.waypoints[-1]):
+                return leg
+    return None
 
 
 def execute_pick_place(arm, panda: franka.Panda, model: trimesh.Trimesh, move: PickPlace, *,
@@ -509,7 +548,8 @@ def execute_pick_place(arm, panda: franka.Panda, model: trimesh.Trimesh, move: P
     q_release = arm.joint_positions()
     T_obj_after = move.T_to  # the robot's belief: it came to rest as commanded
     around_after = _scene(panda, workcell, _placed(model, envelope, T_obj_after))
-    paths["back_out"] = _back_out(panda, around_after, q_release, move.grasp.handle_id)
+    center = T_obj_after[:3, :3] @ model.bounds.mean(axis=0) + T_obj_after[:3, 3]
+    paths["back_out"] = _back_out(panda, around_after, q_release, move.grasp.handle_id, object_center=center)
     arm.follow(paths["back_out"].interpolate())
     paths["home"] = franka.plan(around_after, paths["back_out"].waypoints[-1], workcell.arm_park,
                                 time_limit=time_limit, seed=seed)
