@@ -452,22 +452,23 @@ class Nao:
         ok = ok & ((q4[..., :4] >= lo[:4]) & (q4[..., :4] <= hi[:4])).all(axis=2)
         return q4, ok
 
+    def _onto_reach(self, side: str, P: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+        """Shoulder-to-target vectors ``(n, 3)`` of hand targets ``P (n, 3)`` (torso frame), and
+        whether each can be solved. A target just outside the reachable shell is moved onto it
+        (the solution is accepted later if the hand ends within ``tol`` of the target); one
+        further than ``tol`` outside, or at the shoulder itself, cannot be solved."""
+        d = P - self.shoulder * [1.0, _SY[side], 1.0]
+        r = np.linalg.norm(d, axis=1)
+        r_c = np.clip(r, self.reach_min + 1e-9, self.reach_max - 1e-9)
+        valid = (r >= 1e-9) & (np.abs(r_c - r) <= tol)
+        return d * (r_c / np.maximum(r, 1e-300))[:, None], valid
+
     def _ik_torso(self, side: str, p: np.ndarray, palm: np.ndarray | None, q_ref: np.ndarray | None,
                   ref_weight: float, tol: float) -> np.ndarray | None:
-        sy = _SY[side]
-        S = self.shoulder * [1.0, sy, 1.0]
-        d = p - S
-        r = float(np.linalg.norm(d))
-        if r < 1e-9:
+        d, valid = self._onto_reach(side, p[None], tol)
+        if not valid[0]:
             return None
-        # A target just outside the reachable shell is moved onto it; the result is accepted if
-        # the hand ends within tol of the target.
-        if r > self.reach_max - 1e-9 or r < self.reach_min + 1e-9:
-            r_c = min(max(r, self.reach_min + 1e-9), self.reach_max - 1e-9)
-            if abs(r_c - r) > tol:
-                return None
-            d = d * (r_c / r)
-        q4, ok = self._swivel_candidates(side, d[None])
+        q4, ok = self._swivel_candidates(side, d)
         q4, ok = q4[0], ok[0]
         lo, hi = _limits_of(ARM_JOINTS[side])
         if not ok.any():
@@ -506,13 +507,7 @@ class Nao:
         ok_out = np.zeros(n, dtype=bool)
         if n == 0:
             return q_out, ok_out
-        sy = _SY[side]
-        S = self.shoulder * [1.0, sy, 1.0]
-        d = P - S
-        r = np.linalg.norm(d, axis=1)
-        r_c = np.clip(r, self.reach_min + 1e-9, self.reach_max - 1e-9)
-        valid = (r >= 1e-9) & (np.abs(r_c - r) <= tol)
-        d = d * (r_c / np.maximum(r, 1e-300))[:, None]
+        d, valid = self._onto_reach(side, P, tol)
         q4, ok = self._swivel_candidates(side, d)
         ok &= valid[:, None]
         K = q4.shape[1]
