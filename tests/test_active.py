@@ -399,7 +399,13 @@ def test_imagination_on_the_complete_model_finds_the_true_functional_pose():
     true = chairprep.imagine(scene.object_world(), seed=0)
     assert mine.is_chair and true.is_chair
     a, b = mine.functional_pose, true.functional_pose
-    assert functional_pose_correct(a.rotation, a.height, b.rotation, b.height)
+    # The same pose: the same up direction in the object and the same height. (Not the authors'
+    # test between the two predictions: its "rotation about the vertical" axis test is
+    # ill-conditioned for two nearly equal poses; measured, a 1.2 deg yaw with a 0.25 deg tilt
+    # between them fails it.)
+    up_a, up_b = a.rotation.T @ [0.0, 0.0, 1.0], b.rotation.T @ [0.0, 0.0, 1.0]
+    assert np.degrees(np.arccos(np.clip(up_a @ up_b, -1.0, 1.0))) < 1.0
+    assert abs(a.height - b.height) < 0.01
     # The annotation: upright is the identity of the mesh frame, so world-1 coordinates go upright
     # by the inverse of the first pose; the world-1 origin is then at height (-R^T p)_z.
     R_ann, z_ann = scene.rotation.T, float((-scene.rotation.T @ scene.position)[2])

@@ -975,7 +975,9 @@ def plan(scene: CollisionScene, q_start, q_goal, *, attached: Attachment | None 
         ``BITstar`` or ``AORRTC``.
     time_limit : float
         Seconds for OMPL (the endpoint and straight-segment checks and the simplification
-        come on top).
+        come on top). A path found but rejected by the fine re-check is searched for again
+        (next seed) up to twice past the limit, each search with the whole limit, so that a
+        slower machine does not get fewer tries.
     seed : int
         Seed of OMPL's sampling.
     simplify : bool
@@ -1017,7 +1019,13 @@ def plan(scene: CollisionScene, q_start, q_goal, *, attached: Attachment | None 
         for attempt in itertools.count():
             remaining = time_limit - (time.perf_counter() - t_ompl)
             if attempt > 0 and remaining <= 0:
-                break
+                # A planner that found a path the fine re-check rejected gets its retries
+                # whatever the clock says, each with the whole time limit: on a slower machine
+                # the first search and its smoothing can use up the limit, and the plan (seeded,
+                # smoothed to convergence) must not depend on the machine's speed.
+                if rejected == 0 or rejected > _RETRIES_AFTER_REJECTION:
+                    break
+                remaining = time_limit
             ou.setLogLevel(ou.LOG_NONE)
             # Re-seeding is allowed but logged as an error once sampling has started.
             ou.RNG.setSeed(((seed * 1_000_003 + attempt) % 2_147_483_646) + 1)
@@ -1071,6 +1079,10 @@ def _motion_validator_class(ob):
 
         _MV_CLASS = MotionValidator
     return _MV_CLASS
+
+
+# Searches after a found path failed the fine re-check, allowed beyond the time limit.
+_RETRIES_AFTER_REJECTION = 2
 
 
 def _ompl_solve(ob, og, scene, q_start, q_goal, attached, ignore, planner, time_limit, simplify):
