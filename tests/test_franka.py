@@ -311,6 +311,31 @@ def test_inside_a_closed_obstacle(panda):
     assert not CollisionScene(panda, obstacles=[big]).is_valid(q, ignore_links_for_obstacles=(0, 1, 2, 3))
 
 
+
+def test_inside_test_of_a_mesh_of_touching_bodies():
+    # A generated chair is ten closed bodies, its handle bars against the seat's underside.
+    # Ray parity over the whole mesh called 182 of 189k points outside its bounding box inside
+    # (and the twin stopped an arm for a collision with nothing); per body, none.
+    from chairprep.objects import example
+    from chairprep.robots.franka import _MeshQuery
+
+    chair = example("kiddie_chair")
+    assert chair.is_watertight and len(chair.split(only_watertight=False)) > 5
+    query = _MeshQuery([chair])
+    lo, hi = chair.bounds
+    rng = np.random.default_rng(0)
+    P = rng.uniform(lo - 0.3, hi + 0.3, (200_000, 3))
+    outside = ~np.all((P > lo) & (P < hi), axis=1)
+    assert outside.sum() > 150_000
+    assert not query.hits(P[outside], np.zeros(outside.sum())).any()
+    # Inside the box: hit exactly where a point is inside one of the bodies.
+    Q = rng.uniform(lo, hi, (20_000, 3))
+    inside = np.zeros(len(Q), dtype=bool)
+    for body in chair.split(only_watertight=False):
+        inside |= body.contains(Q)
+    assert 0 < inside.sum() < len(Q)
+    np.testing.assert_array_equal(query.hits(Q, np.zeros(len(Q))), inside)
+
 def test_attachment(panda, table):
     box = trimesh.creation.box((0.1, 0.1, 0.1))
     box.apply_translation((0.45, 0.1, 0.05))  # resting on the table

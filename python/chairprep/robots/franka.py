@@ -644,25 +644,38 @@ class Attachment:
 class _MeshQuery:
     """Distances from points to a set of meshes (open3d ray-casting scene), with an AABB
     pre-filter so that points far from every mesh cost nothing, and inside tests for the
-    closed meshes."""
+    closed meshes.
+
+    The inside test runs on each closed body (connected component) of a closed mesh on its
+    own, and a point is inside where its winding number is positive: the bodies containing it,
+    counted +1 for an outward-facing body and -1 for an inverted one (a cavity). Open3d's
+    ray-parity occupancy on the whole of a mesh of several touching bodies (a chair's seat with
+    handle bars against its underside) called points inside that lie outside even the mesh's
+    bounding box, and the twin stopped an arm for a collision with nothing (measured: a link-1
+    sphere 15 cm from a held chair)."""
 
     def __init__(self, meshes) -> None:
         import open3d as o3d
 
         self._o3d = o3d
         self.scene = o3d.t.geometry.RaycastingScene()
-        self.closed = o3d.t.geometry.RaycastingScene()
-        self.has_closed = False
+        self._bodies: list[tuple[Any, int, np.ndarray, np.ndarray]] = []  # (scene, ±1, lo, hi) per closed body
         boxes = []
         for mesh in meshes:
-            v = o3d.core.Tensor(np.asarray(mesh.vertices, dtype=np.float32))
-            f = o3d.core.Tensor(np.asarray(mesh.faces, dtype=np.uint32))
-            self.scene.add_triangles(v, f)
+            self.scene.add_triangles(*self._tensors(mesh))
             if mesh.is_watertight:
-                self.closed.add_triangles(v, f)
-                self.has_closed = True
+                for body in mesh.split(only_watertight=False):
+                    scene = o3d.t.geometry.RaycastingScene()
+                    scene.add_triangles(*self._tensors(body))
+                    sign = 1 if body.volume > 0 else -1
+                    self._bodies.append((scene, sign, *np.asarray(body.bounds, dtype=np.float64)))
             boxes.append(mesh.bounds)
         self.boxes = np.array(boxes).reshape(-1, 2, 3)
+
+    def _tensors(self, mesh) -> tuple[Any, Any]:
+        core = self._o3d.core
+        return (core.Tensor(np.asarray(mesh.vertices, dtype=np.float32)),
+                core.Tensor(np.asarray(mesh.faces, dtype=np.uint32)))
 
     def hits(self, points: np.ndarray, clearance: np.ndarray) -> np.ndarray:
         """Which points are closer than ``clearance`` to a mesh surface or inside a closed
@@ -676,11 +689,16 @@ class _MeshQuery:
         out = np.zeros(len(pts), dtype=bool)
         idx = np.flatnonzero(near)
         if len(idx):
-            tensor = self._o3d.core.Tensor(pts[idx].astype(np.float32))
-            hit = self.scene.compute_distance(tensor).numpy() < clr[idx]
-            if self.has_closed:
-                hit |= self.closed.compute_occupancy(tensor).numpy() > 0.5
-            out[idx] = hit
+            P = pts[idx]
+            hit = self.scene.compute_distance(self._o3d.core.Tensor(P.astype(np.float32))).numpy() < clr[idx]
+            winding = np.zeros(len(P), dtype=np.int64)
+            for scene, sign, lo, hi in self._bodies:
+                # Only points inside this body's box can be inside it.
+                cand = np.flatnonzero(~hit & np.all((P > lo) & (P < hi), axis=1))
+                if len(cand):
+                    tensor = self._o3d.core.Tensor(P[cand].astype(np.float32))
+                    winding[cand] += sign * (scene.compute_occupancy(tensor).numpy() > 0.5)
+            out[idx] = hit | (winding > 0)
         return out.reshape(shape)
 
     def closest_geometry(self, point: np.ndarray) -> int:
