@@ -369,6 +369,26 @@ def test_attachment(panda, table):
     assert table.is_valid(q, attached=Attachment.from_mesh(snug, T))
 
 
+
+def test_a_held_object_keeps_its_own_margin_from_the_links(panda):
+    # A 2 cm cube held (by the planner's belief) 1.5 cm from the nearest sphere of links 0-5:
+    # clear at the scene's 1 cm margin, not at a 2 cm held margin (a reconstruction's error).
+    from chairprep.robots.franka import _HELD_VS_LINKS
+
+    q = panda.ik(down(0.45, 0.0, 0.3))
+    S = panda.spheres(q)[_HELD_VS_LINKS]
+    k = int(np.argmax(S[:, 2]))                 # the highest arm sphere: away from the table
+    centre = S[k, :3] + np.array([0.0, S[k, 3] + 0.015 + 0.01, 0.0])
+    cube = trimesh.creation.box((0.02, 0.02, 0.02))
+    cube.apply_translation(centre)
+    gap = np.linalg.norm(S[:, :3] - np.clip(S[:, :3], centre - 0.01, centre + 0.01), axis=1) - S[:, 3]
+    assert gap.min() == pytest.approx(0.015, abs=1e-9)
+    held = Attachment.from_mesh(cube, panda.fk(q))
+    assert CollisionScene(panda, margin=0.01).is_valid(q, attached=held)
+    tight = CollisionScene(panda, margin=0.01, held_margin=0.02)
+    assert "held object collides with link" in tight.invalid_reason(q, attached=held)
+    assert tight.is_valid(q)   # the links alone are clear of the table at 1 cm
+
 # ---------------------------------------------------------------------------------------------
 # Paths and planning
 # ---------------------------------------------------------------------------------------------
@@ -534,6 +554,8 @@ def test_bad_inputs(panda, table):
         lambda: CollisionScene(panda, table_center=(0.0, np.inf)),
         lambda: CollisionScene(panda, obstacles=[np.zeros((3, 3))]),
         lambda: CollisionScene(panda, margin=-0.01),
+        lambda: CollisionScene(panda, held_margin=float("nan")),
+        lambda: CollisionScene(panda, held_margin=-0.01),
         lambda: CollisionScene("panda"),
         lambda: table.is_valid(nan_q),
         lambda: table.is_valid(HOME, ignore_links_for_obstacles=(10,)),

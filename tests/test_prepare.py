@@ -211,3 +211,75 @@ def test_a_move_that_fails_halfway_stops_the_run_but_one_that_never_started_does
     monkeypatch.setattr(M, "execute_pick_place", fails_after(False))
     with pytest.raises(PlanningError):
         _run_moves(robots, None, None, [move], None, [], WC, 0, {})
+
+
+def test_a_look_between_moves_that_finds_no_view_re_plans_from_the_commanded_pose(monkeypatch):
+    # After an intermediate put-down the arm looks at the tags; where no view keeps the scan's
+    # margin from the object, nor the margin it was put down with, the run goes on from the pose
+    # it commanded (as when no tag is seen), not to an end.
+    import chairprep.prepare as P
+
+    class Arm:
+        def joint_positions(self):
+            return np.zeros(7)
+
+    def execute(arm, panda, model, move, **kwargs):
+        return {"handle": 0, "descent": 0.01}
+
+    margins = []
+
+    def no_view(*args, margin, **kwargs):
+        margins.append(margin)
+        raise P._Stop("failed", "the arm reaches only 0 scan viewpoints around the object")
+
+    T_mid = np.eye(4)
+    T_mid[:3, 3] = (0.05, 0.0, 0.1)
+    first = SimpleNamespace(T_from=np.eye(4), T_to=T_mid)
+    last = SimpleNamespace(T_from=T_mid, T_to=np.eye(4))
+    replanned_from = []
+
+    def plan_from(T):
+        replanned_from.append(T)
+        return [last]
+    monkeypatch.setattr(M, "execute_pick_place", execute)
+    monkeypatch.setattr(P, "_scan_model", no_view)
+    d = {}
+    T = P._run_moves(SimpleNamespace(arm=Arm()), None, None, [first, last], plan_from, [], WC, 0, d)
+    assert margins == [P._SCAN_MARGIN, M._OBJECT_MARGIN]
+    assert len(replanned_from) == 1 and replanned_from[0] is T_mid
+    assert d["looks"] == [None] and d["grasped_handles"] == [0, 0]
+    np.testing.assert_array_equal(T, np.eye(4))
+
+def test_the_turn_envelope_holds_what_the_scan_missed_and_leaves_the_handles_to_the_model():
+    # A 0.5 m square seat 0.2 m up on a post, one exact camera straight above: the post is in
+    # the seat's shadow. The model is what was seen, the seat. The envelope must hold the post,
+    # keep within the grown hull of the seat and its shadow, and leave the cube around the
+    # handle under a seat corner empty.
+    from chairprep.perception import DepthNoise, look_at, render_depth
+    from chairprep.prepare import _ENVELOPE_GROW, _ENVELOPE_HANDLE_ROOM, _turn_envelope
+
+    seat = trimesh.creation.box(extents=(0.5, 0.5, 0.02)).apply_translation((0, 0, 0.21))
+    post = trimesh.creation.box(extents=(0.04, 0.04, 0.2)).apply_translation((0, 0, 0.1))
+    table = trimesh.creation.box(extents=(1.6, 1.6, 0.05)).apply_translation((0, 0, -0.025))
+    frame = render_depth([table, seat, post], None, look_at((0, 0, 1.2), (0, 0, 0), up=(0, 1, 0)), DepthNoise.none())
+    handle = np.eye(4)
+    handle[:3, 3] = (0.22, 0.22, 0.19)
+    before = seat.vertices.copy()
+    envelope = _turn_envelope([frame], seat, {0: handle})
+    np.testing.assert_array_equal(seat.vertices, before)
+    assert envelope is not None and envelope.is_watertight
+    hidden = trimesh.sample.sample_surface(post, 2000, seed=0)[0]
+    hidden = hidden[(hidden[:, 2] > 0.02) & (hidden[:, 2] < 0.19)]
+    assert _inside(envelope, hidden).all()
+    # Beside the seat the camera saw the table: the envelope stays within the grown hull.
+    assert np.abs(envelope.vertices[:, :2]).max() <= 0.25 + _ENVELOPE_GROW + 0.02
+    assert envelope.vertices[:, 2].max() <= 0.22 + _ENVELOPE_GROW + 0.02
+    near = handle[:3, 3] + np.random.default_rng(1).uniform(-1, 1, (2000, 3)) * (_ENVELOPE_HANDLE_ROOM - 0.015)
+    near = near[(near[:, 2] > 0.02) & (near[:, 2] < 0.19) & (np.abs(near[:, :2]).max(axis=1) < 0.24)]
+    assert len(near) > 100 and not _inside(envelope, near).any()
+    # ... which without the handle is in it.
+    assert _inside(_turn_envelope([frame], seat, {}), near).all()
+
+
+def _inside(mesh, points):
+    return franka._MeshQuery([mesh]).hits(points, np.zeros(len(points)))

@@ -86,6 +86,9 @@ _ACCESS_YAWS = 12
 _ACCESS_SHIFTS = ((0.0, 0.0), (0.06, 0.0), (0.0, 0.06), (0.0, -0.06))
 _ACCESS_MAX_TURN = math.radians(90.0)  # sitting directions tried: within this of facing NAO's side
 _ACCESS_SITTING_POSES = 3  # the best-ranked sitting poses tried
+_ENVELOPE_VOXEL = 0.01  # m, the unseen space around a first scan's model (_turn_envelope)
+_ENVELOPE_GROW = 0.02  # m the hull of the model and its shadow is grown by
+_ENVELOPE_HANDLE_ROOM = 0.15  # m: half the side of the cube around a seen handle left to the model
 _MIN_TURN_DPCP = math.radians(60.0)  # a turn shows what the table hid: its up direction moves this far
 _LOOK_VIEWS = 3  # views of the tags between two moves (the lowest ring's, which see under a seat)
 _MAX_MOVES = 4  # pick-and-place moves of one turn or reorientation, re-planned after each look
@@ -659,25 +662,41 @@ def _loop(run, robots, workcell: Workcell, bear, seed: int, imagine_kwargs: dict
         others = sorted((i for i in range(len(stable1)) if i != index1 and d_pcp[i] >= _MIN_TURN_DPCP),
                         key=lambda i: -d_pcp[i])
         rotations = [p.rotation for p in stable1]
-        checker = manipulation._Checker(panda, model1, workcell, seed)
-        for attempt, poses in enumerate(([index1], others)):
-            targets = [manipulation.resting_pose(model1.vertices, np.asarray(stable1[i].rotation),
-                                                 workcell.object_home, 2 * math.pi * k / 8)
-                       for i in poses for k in range(8)]
 
-            def plan_from(T, targets=targets):
-                return manipulation.plan_regrasp(panda, model1, T, targets, rotations, grasps, workcell=workcell,
-                                                 seed=seed, _checker=checker)
+        def plan_turn(envelope_used):
+            checker = manipulation._Checker(panda, model1, workcell, seed, envelope_used)
+            for attempt, poses in enumerate(([index1], others)):
+                targets = [manipulation.resting_pose(model1.vertices, np.asarray(stable1[i].rotation),
+                                                     workcell.object_home, 2 * math.pi * k / 8)
+                           for i in poses for k in range(8)]
+
+                def plan_from(T, targets=targets):
+                    return manipulation.plan_regrasp(panda, model1, T, targets, rotations, grasps, workcell=workcell,
+                                                     seed=seed, envelope=envelope_used, _checker=checker)
+                try:
+                    return plan_from(np.eye(4)), plan_from, poses
+                except PlanningError:
+                    if attempt == 1 or not others:
+                        raise
+
+        # What the first scan did not see may be object: the moves are planned around its
+        # envelope first, and around the model alone only where that leaves no plan.
+        envelope = _turn_envelope(frames1, model1, handles1)
+        d["envelope_voxels"] = 0 if envelope is None else int(envelope.metadata["voxels"])
+        candidates = ([envelope] if envelope is not None else []) + [None]
+        for k, envelope_used in enumerate(candidates):
             try:
-                moves = plan_from(np.eye(4))
+                moves, plan_from, poses = plan_turn(envelope_used)
                 break
             except PlanningError:
-                if attempt == 1 or not others:
+                if k == len(candidates) - 1:
                     raise
+        d["planned_around_envelope"] = envelope_used is not None
         d["moves"] = len(moves)
         if moves:
             d["target_pose"] = poses[moves[-1].to_node // 8]
-        return _run_moves(robots, panda, model1, moves, plan_from, detections1, workcell, seed, d)
+        return _run_moves(robots, panda, model1, moves, plan_from, detections1, workcell, seed, d,
+                          envelope=envelope_used)
     try:
         T_commanded = run("turn", turn)
         turned = True
@@ -792,20 +811,59 @@ def _loop(run, robots, workcell: Workcell, bear, seed: int, imagine_kwargs: dict
         report.message = "the chair was prepared, but the bear did not stay seated: " + "; ".join(verdict.reasons)
 
 
+def _turn_envelope(frames, model: trimesh.Trimesh, handles: dict) -> trimesh.Trimesh | None:
+    """Where an object seen in ``frames`` (one scan, world) may be although its model has no
+    surface there: the voxels no depth ray passed through (:func:`chairprep.perception.unseen.unseen_space`)
+    inside the hull of the model and its shadow on the table grown by :data:`_ENVELOPE_GROW`,
+    without the ones within :data:`_ENVELOPE_HANDLE_ROOM` of a seen handle, where the hand
+    must reach in on the model alone. A closed mesh in the model frame (= world), or None.
+
+    Measured (chair_0890 on its side): the true chair's surface lies wholly inside the grown
+    hull; the forearm planned around the model alone met the chair's back 13 cm from the
+    model's nearest surface, inside this envelope."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    from .perception.unseen import UnseenSpace, unseen_space
+
+    points = np.asarray(model.vertices, dtype=np.float64)
+    if len(points) < 4:
+        return None
+    shadows = points * [1.0, 1.0, 0.0]
+    try:
+        hull = ConvexHull(np.vstack([points, shadows]))
+    except QhullError:
+        return None
+    lo = points.min(axis=0) - _ENVELOPE_GROW - _ENVELOPE_VOXEL
+    hi = points.max(axis=0) + _ENVELOPE_GROW + _ENVELOPE_VOXEL
+    lo[2] = _ENVELOPE_VOXEL / 2  # the table top is the table's, not the object's
+    U = unseen_space(frames, lo, hi, _ENVELOPE_VOXEL)
+    centres = U.origin + (np.indices(U.unseen.shape).reshape(3, -1).T + 0.5) * U.voxel
+    inside = np.all(centres @ hull.equations[:, :3].T + hull.equations[:, 3] <= _ENVELOPE_GROW, axis=1)
+    unseen = U.unseen & inside.reshape(U.unseen.shape)
+    room = np.full(3, _ENVELOPE_HANDLE_ROOM)
+    U = UnseenSpace(origin=U.origin, voxel=U.voxel, unseen=unseen).carved(
+        [(np.asarray(T), -room, room) for T in handles.values()])
+    if not U.unseen.any():
+        return None
+    mesh = U.mesh()
+    mesh.metadata["voxels"] = int(U.unseen.sum())
+    return mesh
+
+
 def _scan_model(robots, panda, workcell: Workcell, model: trimesh.Trimesh, T: np.ndarray, seed: int, details: dict,
-                **kwargs) -> list:
+                *, margin: float = _SCAN_MARGIN, **kwargs) -> list:
     """:func:`_scan` of an object whose model is believed to be at ``T`` (world): around the
-    moved model's centre, keeping clear of it."""
+    moved model's centre, keeping ``margin`` (m) clear of it."""
     from .robots.manipulation import _moved
 
     moved = _moved(model, T)
-    around = _Surroundings(panda, workcell, [moved], None, _SCAN_MARGIN)
+    around = _Surroundings(panda, workcell, [moved], None, margin)
     return _scan(robots, panda, workcell, around, tuple(np.asarray(moved.bounds).mean(axis=0)), seed, details,
                  **kwargs)
 
 
 def _run_moves(robots, panda, model: trimesh.Trimesh, moves: list, plan_from, detections_ref, workcell: Workcell,
-               seed: int, d: dict) -> np.ndarray:
+               seed: int, d: dict, envelope: trimesh.Trimesh | None = None) -> np.ndarray:
     """Run pick-and-place moves of ``model`` (frame: world of the first scan); returns the pose
     the last one commanded.
 
@@ -821,7 +879,8 @@ def _run_moves(robots, panda, model: trimesh.Trimesh, moves: list, plan_from, de
         move = moves[0]
         q_start = robots.arm.joint_positions()
         try:
-            info = manipulation.execute_pick_place(robots.arm, panda, model, move, workcell=workcell, seed=seed)
+            info = manipulation.execute_pick_place(robots.arm, panda, model, move, workcell=workcell, seed=seed,
+                                                   envelope=envelope)
         except PlanningError as exc:
             if np.abs(robots.arm.joint_positions() - q_start).max() < 1e-6:
                 raise  # nothing moved: no plan, and the run may go on without this move
@@ -834,8 +893,18 @@ def _run_moves(robots, panda, model: trimesh.Trimesh, moves: list, plan_from, de
         T = move.T_to
         if len(moves) == 1:
             break
-        frames = _scan_model(robots, panda, workcell, model, T, seed, {}, max_views=_LOOK_VIEWS, min_views=1)
-        seen = tag_transform(detections_ref, robots.tracker.detect(frames))
+        # Where no view keeps the scan's margin from the model (measured: a chair put down 3 mm
+        # inside it round the arm's shoulder), the look keeps the margin the arm put it down
+        # with; failing that, the rest is planned from the commanded pose, as when no tag is seen.
+        frames = []
+        for margin in (_SCAN_MARGIN, manipulation._OBJECT_MARGIN):
+            try:
+                frames = _scan_model(robots, panda, workcell, model, T, seed, {}, max_views=_LOOK_VIEWS, min_views=1,
+                                     margin=margin)
+                break
+            except _Stop:
+                continue
+        seen = tag_transform(detections_ref, robots.tracker.detect(frames)) if frames else None
         d.setdefault("looks", []).append(None if seen is None else _pose_error(seen, T))
         if seen is not None:
             T = seen

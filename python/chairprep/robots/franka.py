@@ -733,6 +733,10 @@ class CollisionScene:
     margin : float
         Clearance every sphere (and held-object point) must keep from the table and the
         obstacles, metres.
+    held_margin : float, optional
+        Clearance a held object must keep from the arm's links 0-5, metres; default ``margin``.
+        A held object that is a reconstruction needs more than the table: its surface is off
+        the true one by up to a few centimetres where the cameras saw it worst.
 
     Notes
     -----
@@ -743,7 +747,8 @@ class CollisionScene:
     """
 
     def __init__(self, panda: Panda, *, table_size=(1.6, 0.8, 0.05), table_center=(0.0, 0.0),
-                 obstacles: Iterable[trimesh.Trimesh] = (), margin: float = 0.01) -> None:
+                 obstacles: Iterable[trimesh.Trimesh] = (), margin: float = 0.01,
+                 held_margin: float | None = None) -> None:
         if not isinstance(panda, Panda):
             raise InputError(f"panda must be a Panda, got {type(panda).__name__}")
         size = _array(table_size, "table_size")
@@ -754,6 +759,8 @@ class CollisionScene:
             raise InputError(f"table_center must be a finite (x, y), got {table_center!r}")
         self.panda = panda
         self.margin = _positive(margin, "margin", allow_zero=True)
+        self.held_margin = self.margin if held_margin is None else _positive(held_margin, "held_margin",
+                                                                             allow_zero=True)
         self.table_size = _ro(size)
         self.table_center = _ro(centre)
         self._table_lo = np.array([centre[0] - size[0] / 2, centre[1] - size[1] / 2, -size[2]])
@@ -832,7 +839,7 @@ class CollisionScene:
             arm = S[:, _HELD_VS_LINKS]
             # Sphere centres into the TCP frame, where the held mesh lives.
             local = np.einsum("nji,nmj->nmi", T_tcp[:, :3, :3], arm[..., :3] - T_tcp[:, None, :3, 3])
-            hit = self._held_query(attached).hits(local, arm[..., 3] + self.margin)
+            hit = self._held_query(attached).hits(local, arm[..., 3] + self.held_margin)
             fail(hit, _HELD_ARM, lambda k: "the held object collides with "
                  f"{LINK_NAMES[_SPHERE_LINK[_HELD_VS_LINKS][k]]}")
         return code, why

@@ -219,8 +219,11 @@ def resting_pose(vertices: np.ndarray, rotation: np.ndarray, xy: Sequence[float]
 def _scene(panda: franka.Panda, workcell: Workcell, obstacles: Sequence[trimesh.Trimesh]) -> franka.CollisionScene:
     # Around the object model the arm keeps a wider margin: a model from one scan misses what
     # the table hid (measured: arms planned 1 cm off an incomplete model hit the true chair).
+    # A held model keeps that margin from the links too (measured: a sled chair's complete model
+    # 2.1 cm short of the true chair where a carry took the upper arm 1 cm from the model).
     return franka.CollisionScene(panda, table_size=tuple(workcell.table_size), table_center=(0.0, 0.0),
-                                 obstacles=list(obstacles), margin=_OBJECT_MARGIN if obstacles else 0.01)
+                                 obstacles=list(obstacles), margin=_OBJECT_MARGIN if obstacles else 0.01,
+                                 held_margin=_OBJECT_MARGIN)
 
 
 def _moved(mesh: trimesh.Trimesh, T: np.ndarray) -> trimesh.Trimesh:
