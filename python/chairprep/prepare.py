@@ -815,8 +815,9 @@ def _turn_envelope(frames, model: trimesh.Trimesh, handles: dict) -> trimesh.Tri
     """Where an object seen in ``frames`` (one scan, world) may be although its model has no
     surface there: the voxels no depth ray passed through (:func:`chairprep.perception.unseen.unseen_space`)
     inside the hull of the model and its shadow on the table grown by :data:`_ENVELOPE_GROW`,
-    without the ones within :data:`_ENVELOPE_HANDLE_ROOM` of a seen handle, where the hand
-    must reach in on the model alone. A closed mesh in the model frame (= world), or None.
+    without the ones in a cube of half-side :data:`_ENVELOPE_HANDLE_ROOM` round each seen handle
+    (``handles``: id to handle frame, model frame), where the hand must reach in on the model
+    alone. A closed mesh in the model frame (= world of the scan), or None when nothing is left.
 
     Measured (chair_0890 on its side): the true chair's surface lies wholly inside the grown
     hull; the forearm planned around the model alone met the chair's back 13 cm from the
@@ -870,7 +871,8 @@ def _run_moves(robots, panda, model: trimesh.Trimesh, moves: list, plan_from, de
     After a put-down that another move follows, the arm looks at the object's tags again and
     re-plans the rest (``plan_from(T_world_model)``) from where the object came to rest: physics
     settles an object put down in an intermediate pose a little away from the commanded pose,
-    and a grasp planned on the commanded pose closes on nothing."""
+    and a grasp planned on the commanded pose closes on nothing. ``envelope``: as in
+    :func:`chairprep.robots.manipulation.execute_pick_place` (model frame)."""
     from .perception.active import tag_transform
     from .robots import manipulation
 
